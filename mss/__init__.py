@@ -1,0 +1,1 @@
+"""mss: the evaluator of one MSS lab layout (scene, kinematics, URDF, tension, collision, maps)."""
