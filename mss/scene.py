@@ -1,0 +1,329 @@
+"""The lab scene: the MSS (pulleys, cable, limits), the workspace grid box and the obstacles.
+
+The YAML file is the contract people write by hand; these pydantic models are both its validator
+and the in-memory scene. They are frozen: a layout search makes modified copies
+(`Scene.with_obstacle_pose`, `Scene.with_pulley_position`), never edits one in place.
+Mesh paths are held absolute once loaded, and written relative to the file on save.
+"""
+
+import difflib
+import os
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+import trimesh
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from .errors import SceneError
+from .files import write_text_atomic
+from .geometry import pose_matrix
+from .meshes import load_mesh
+
+Real = Annotated[float, Field(strict=True)]
+Positive = Annotated[float, Field(strict=True, gt=0)]
+Vec3 = tuple[Real, Real, Real]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class Pulley(_Model):
+    """A cable exit point in the lab frame [m]."""
+
+    name: str
+    position: Vec3
+
+
+class MSS(_Model):
+    """The cable robot: pulleys, cable and platform sizes [m], tension and force limits [N]."""
+
+    pulleys: list[Pulley] = Field(min_length=3)
+    cable_diameter: Positive
+    platform_diameter: Positive
+    coupling_offset: Annotated[float, Field(strict=True, ge=0)]
+    tension_limits: tuple[Real, Real]
+    suspension_force: Positive | tuple[Positive, Positive]
+    cable_length_limits: tuple[Real, Real] | None = None
+    coupling_diameter: Positive | None = None
+
+    @model_validator(mode="after")
+    def _check_ranges(self):
+        f_min, f_max = self.tension_limits
+        if f_min < 0:
+            raise ValueError("tension_limits: f_min must be >= 0 N")
+        if f_min >= f_max:
+            raise ValueError("tension_limits: f_min must be below f_max ([f_min, f_max] in N)")
+        if isinstance(self.suspension_force, tuple) and self.suspension_force[0] > self.suspension_force[1]:
+            raise ValueError("suspension_force: range is reversed, write [f_z_min, f_z_max]")
+        if self.cable_length_limits is not None:
+            low, high = self.cable_length_limits
+            if not 0 <= low < high:
+                raise ValueError("cable_length_limits: need 0 <= min < max (m)")
+        _require_unique([p.name for p in self.pulleys], "pulleys")
+        return self
+
+    @property
+    def pulley_positions(self) -> np.ndarray:
+        """Pulley exit points (m, 3) [m] in scene order."""
+        return np.array([p.position for p in self.pulleys], dtype=float)
+
+    @property
+    def suspension_force_range(self) -> tuple[float, float]:
+        """(f_z_min, f_z_max) [N]; a single force is a range of one value."""
+        force = self.suspension_force
+        return tuple(force) if isinstance(force, tuple) else (force, force)
+
+    @property
+    def cable_radius(self) -> float:
+        return self.cable_diameter / 2
+
+    @property
+    def platform_radius(self) -> float:
+        return self.platform_diameter / 2
+
+
+class Workspace(_Model):
+    """The box of D positions [m] and the grid spacing along each axis [m]."""
+
+    min: Vec3
+    max: Vec3
+    spacing: tuple[Positive, Positive, Positive]
+
+    @model_validator(mode="after")
+    def _check_box(self):
+        for axis, low, high in zip("xyz", self.min, self.max):
+            if low >= high:
+                raise ValueError(f"min must be below max on every axis ({axis}: {low} >= {high})")
+        return self
+
+
+class Pose(_Model):
+    """Position [m] and URDF roll-pitch-yaw [rad] of a body frame in the lab frame."""
+
+    xyz: Vec3 = (0.0, 0.0, 0.0)
+    rpy: Vec3 = (0.0, 0.0, 0.0)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        return pose_matrix(self.xyz, self.rpy)
+
+
+class Cylinder(_Model):
+    radius: Positive
+    length: Positive
+
+
+class Sphere(_Model):
+    radius: Positive
+
+
+ObstacleKind = Literal["mesh", "box", "cylinder", "sphere"]
+_SHAPE_KEYS = ("mesh", "box", "cylinder", "sphere")
+
+
+class Obstacle(_Model):
+    """A fixed body of the lab. Exactly one of mesh, box, cylinder, sphere gives its shape.
+
+    Primitives are centred on the pose origin; a cylinder's axis is its local z.
+    """
+
+    name: str
+    mesh: Path | None = None
+    scale: Positive | None = None
+    box: tuple[Positive, Positive, Positive] | None = None
+    cylinder: Cylinder | None = None
+    sphere: Sphere | None = None
+    pose: Pose = Pose()
+
+    @model_validator(mode="after")
+    def _one_shape(self):
+        given = [key for key in _SHAPE_KEYS if getattr(self, key) is not None]
+        if len(given) != 1:
+            raise ValueError(f"give exactly one of {', '.join(_SHAPE_KEYS)} (got {', '.join(given) or 'none'})")
+        if self.scale is not None and self.mesh is None:
+            raise ValueError("scale applies to a mesh only")
+        return self
+
+    @property
+    def kind(self) -> ObstacleKind:
+        return next(key for key in _SHAPE_KEYS if getattr(self, key) is not None)
+
+    @property
+    def transform(self) -> np.ndarray:
+        """Body frame -> lab frame (4, 4)."""
+        return self.pose.matrix
+
+    def local_mesh(self) -> trimesh.Trimesh:
+        """The surface in the body frame; primitives tessellated (for display and meshing only)."""
+        if self.kind == "mesh":
+            return load_mesh(self.mesh, self.scale or 1.0, self.mesh, "mesh")
+        if self.kind == "box":
+            return trimesh.creation.box(extents=self.box)
+        if self.kind == "cylinder":
+            return trimesh.creation.cylinder(radius=self.cylinder.radius, height=self.cylinder.length, sections=64)
+        return trimesh.creation.icosphere(subdivisions=3, radius=self.sphere.radius)
+
+    def world_mesh(self) -> trimesh.Trimesh:
+        """The surface in the lab frame."""
+        return self.local_mesh().copy().apply_transform(self.transform)
+
+
+class Scene(_Model):
+    """A whole lab layout: what `mss.evaluate` takes."""
+
+    name: str
+    mss: MSS
+    workspace: Workspace
+    obstacles: list[Obstacle] = []
+
+    @model_validator(mode="after")
+    def _unique_obstacles(self):
+        _require_unique([o.name for o in self.obstacles], "obstacles")
+        return self
+
+    def obstacle(self, name: str) -> Obstacle:
+        for obstacle in self.obstacles:
+            if obstacle.name == name:
+                return obstacle
+        raise KeyError(f"no obstacle '{name}'; the scene has: {', '.join(o.name for o in self.obstacles)}")
+
+    def with_obstacle_pose(self, name: str, xyz, rpy) -> "Scene":
+        """A copy with obstacle `name` moved to the pose (xyz [m], rpy [rad])."""
+        self.obstacle(name)
+        pose = Pose(xyz=tuple(map(float, xyz)), rpy=tuple(map(float, rpy)))
+        obstacles = [o.model_copy(update={"pose": pose}) if o.name == name else o for o in self.obstacles]
+        return self.model_copy(update={"obstacles": obstacles})
+
+    def with_pulley_position(self, name: str, position) -> "Scene":
+        """A copy with pulley `name` moved to `position` [m]."""
+        if name not in [p.name for p in self.mss.pulleys]:
+            raise KeyError(f"no pulley '{name}'; the scene has: {', '.join(p.name for p in self.mss.pulleys)}")
+        pulleys = [
+            p.model_copy(update={"position": tuple(map(float, position))}) if p.name == name else p
+            for p in self.mss.pulleys
+        ]
+        return self.model_copy(update={"mss": self.mss.model_copy(update={"pulleys": pulleys})})
+
+
+def _require_unique(names, key):
+    seen = set()
+    for name in names:
+        if name in seen:
+            raise ValueError(f"duplicate name '{name}' in {key}; names must be unique")
+        seen.add(name)
+
+
+def load_scene(path) -> Scene:
+    """Read, validate and return the scene at `path`, its meshes included.
+
+    Raises `SceneError` with one line (file, key, problem, fix) on any bad input.
+    """
+    path = Path(path)
+    raw = _read_yaml(path)
+    for index, obstacle in enumerate(raw.get("obstacles") or []):
+        if isinstance(obstacle, dict) and isinstance(obstacle.get("mesh"), str):
+            obstacle["mesh"] = _resolve_mesh_path(path, obstacle["mesh"], f"obstacles[{index}].mesh")
+    try:
+        scene = Scene.model_validate(raw)
+    except ValidationError as error:
+        raise SceneError(path, *_describe(error, raw)) from None
+    for index, obstacle in enumerate(scene.obstacles):
+        if obstacle.kind == "mesh":
+            written = raw["obstacles"][index]["mesh"]
+            load_mesh(obstacle.mesh, obstacle.scale or 1.0, path, f"obstacles[{index}] ({obstacle.name}).mesh '{written}'")
+    return scene
+
+
+def _resolve_mesh_path(scene_path: Path, written: str, key: str) -> str:
+    if not written.strip():
+        raise SceneError(scene_path, key, "mesh path is empty", "name an STL, OBJ or PLY file")
+    return str((scene_path.parent / written).resolve())
+
+
+def _read_yaml(path: Path) -> dict:
+    if not path.is_file():
+        raise SceneError(path, "", "file not found", "check the path")
+    try:
+        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        raise SceneError(path, where, f"malformed YAML: {problem}", "fix the syntax") from None
+    except UnicodeDecodeError:
+        raise SceneError(path, "", "not a UTF-8 text file", "give a YAML scene file") from None
+    if not isinstance(raw, dict):
+        raise SceneError(path, "", "the file must hold a YAML mapping (name, mss, workspace, obstacles)")
+    return raw
+
+
+def _describe(error: ValidationError, raw) -> tuple[str, str, str]:
+    """(key path, problem, fix) of the first validation error, in the file's own terms."""
+    first = error.errors()[0]
+    loc = [part for part in first["loc"] if part not in ("tagged-union", "function-after")]
+    key = _key_path(loc, raw)
+    problem = first["msg"].removeprefix("Value error, ")
+    fix = ""
+    if first["type"] == "extra_forbidden":
+        allowed = _allowed_keys(loc[:-1])
+        close = difflib.get_close_matches(str(loc[-1]), allowed, n=1)
+        problem = "unknown key"
+        fix = (f"did you mean '{close[0]}'? " if close else "") + f"allowed here: {', '.join(allowed)}"
+    elif first["type"] == "missing":
+        problem = "required key is missing"
+        fix = "add it"
+    if len(error.errors()) > 1:
+        fix = (fix + "; " if fix else "") + f"{len(error.errors()) - 1} more problem(s) after this one"
+    return key, problem, fix
+
+
+def _key_path(loc, raw) -> str:
+    parts, node = [], raw
+    for part in loc:
+        if isinstance(part, int):
+            name = node[part].get("name") if isinstance(node, list) and isinstance(node[part], dict) else None
+            parts.append(f"[{part}]" + (f" ({name})" if isinstance(name, str) else ""))
+        else:
+            parts.append(("." if parts else "") + str(part))
+        try:
+            node = node[part]
+        except (KeyError, IndexError, TypeError):
+            node = None
+    return "".join(parts) or "(top level)"
+
+
+def _allowed_keys(loc) -> list[str]:
+    """The keys a mapping at `loc` may hold, found by walking the models."""
+    model = Scene
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        annotation = model.model_fields[part].annotation
+        model = next(
+            (a for a in _flatten(annotation) if isinstance(a, type) and issubclass(a, BaseModel)), None
+        )
+        if model is None:
+            return []
+    return list(model.model_fields)
+
+
+def _flatten(annotation):
+    args = getattr(annotation, "__args__", None)
+    if not args:
+        return [annotation]
+    return [leaf for arg in args for leaf in _flatten(arg)]
+
+
+def save_scene(scene: Scene, path) -> None:
+    """Write `scene` to `path` as YAML, atomically; mesh paths relative to the file's folder."""
+    path = Path(path)
+    data = scene.model_dump(mode="json", exclude_none=True)
+    for obstacle, record in zip(scene.obstacles, data["obstacles"]):
+        if obstacle.mesh is not None:
+            record["mesh"] = Path(os.path.relpath(obstacle.mesh, path.parent.resolve())).as_posix()
+    text = yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
+    write_text_atomic(path, text)
+
