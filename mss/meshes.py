@@ -21,9 +21,9 @@ def load_mesh(path: Path, scale: float, file, key: str) -> trimesh.Trimesh:
     """The validated mesh at `path` (absolute) scaled by `scale`; errors name `file` and `key`."""
     path = Path(path)
     if path.suffix.lower() not in MESH_SUFFIXES:
-        raise SceneError(file, key, f"mesh '{path.name}' is not STL, OBJ or PLY", "convert it")
+        raise SceneError(file, key, "is not an STL, OBJ or PLY file", "convert it")
     if not path.is_file():
-        raise SceneError(file, key, f"mesh file '{path}' not found", "check the path, relative to the scene file")
+        raise SceneError(file, key, "mesh file not found", "check the path, relative to the scene file")
     stat = path.stat()
     return _load_cached(str(path), float(scale), stat.st_mtime_ns, stat.st_size, str(file), key)
 
@@ -33,19 +33,19 @@ def _load_cached(path: str, scale: float, _mtime_ns: int, _size: int, file: str,
     try:
         mesh = trimesh.load_mesh(path, process=True)
     except Exception as exc:  # trimesh raises many kinds; all mean "unreadable"
-        raise SceneError(file, key, f"mesh '{path}' cannot be read: {exc}", "re-export it") from None
+        raise SceneError(file, key, f"mesh cannot be read: {exc}", "re-export it") from None
     if isinstance(mesh, trimesh.Scene):
         mesh = mesh.to_geometry() if mesh.geometry else trimesh.Trimesh()
     if len(mesh.faces) == 0:
-        raise SceneError(file, key, f"mesh '{path}' is empty (no faces)", "re-export it with geometry")
+        raise SceneError(file, key, "mesh is empty (no faces)", "re-export it with geometry")
     if not np.isfinite(mesh.vertices).all():
-        raise SceneError(file, key, f"mesh '{path}' has NaN or infinite vertices", "repair it")
+        raise SceneError(file, key, "mesh has NaN or infinite vertices", "repair it")
     mesh.apply_scale(scale)
     if (mesh.area_faces < MIN_FACE_AREA).any():
         count = int((mesh.area_faces < MIN_FACE_AREA).sum())
-        raise SceneError(file, key, f"mesh '{path}' has {count} zero-area faces", "repair it (e.g. merge vertices)")
+        raise SceneError(file, key, f"mesh has {count} zero-area faces", "repair it (e.g. merge vertices)")
     if not mesh.is_watertight:
-        raise SceneError(file, key, f"mesh '{path}' is not watertight (closed)", "close its holes")
+        raise SceneError(file, key, "mesh is not watertight (closed)", "close its holes")
     if mesh.volume <= 0:
         mesh.invert()  # inside-out winding: the shape is right, the normals point in
     mesh.vertices.flags.writeable = False

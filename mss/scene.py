@@ -223,8 +223,11 @@ def load_scene(path) -> Scene:
     """
     path = Path(path)
     raw = _read_yaml(path)
-    for index, obstacle in enumerate(raw.get("obstacles") or []):
+    written_meshes = {}
+    obstacles = raw.get("obstacles")
+    for index, obstacle in enumerate(obstacles if isinstance(obstacles, list) else []):
         if isinstance(obstacle, dict) and isinstance(obstacle.get("mesh"), str):
+            written_meshes[index] = obstacle["mesh"]
             obstacle["mesh"] = _resolve_mesh_path(path, obstacle["mesh"], f"obstacles[{index}].mesh")
     try:
         scene = Scene.model_validate(raw)
@@ -232,8 +235,8 @@ def load_scene(path) -> Scene:
         raise SceneError(path, *_describe(error, raw)) from None
     for index, obstacle in enumerate(scene.obstacles):
         if obstacle.kind == "mesh":
-            written = raw["obstacles"][index]["mesh"]
-            load_mesh(obstacle.mesh, obstacle.scale or 1.0, path, f"obstacles[{index}] ({obstacle.name}).mesh '{written}'")
+            key = f"obstacles[{index}] ({obstacle.name}).mesh '{written_meshes[index]}'"
+            load_mesh(obstacle.mesh, obstacle.scale or 1.0, path, key)
     return scene
 
 
@@ -284,7 +287,8 @@ def _key_path(loc, raw) -> str:
     parts, node = [], raw
     for part in loc:
         if isinstance(part, int):
-            name = node[part].get("name") if isinstance(node, list) and isinstance(node[part], dict) else None
+            item = node[part] if isinstance(node, list) and part < len(node) else None
+            name = item.get("name") if isinstance(item, dict) else None
             parts.append(f"[{part}]" + (f" ({name})" if isinstance(name, str) else ""))
         else:
             parts.append(("." if parts else "") + str(part))

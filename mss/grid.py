@@ -1,0 +1,57 @@
+"""The workspace grid of D positions and volumes measured on it.
+
+Rule (DESIGN.md): along each axis n = floor((max - min) / spacing + 1e-6) and the points are
+min + k * spacing, k = 0..n; points in meshgrid "ij" order, x slowest. A set's volume is the
+fraction of grid points in it times the box volume prod(max - min).
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+
+GRID_ROUNDING = 1e-6  # in steps: a spacing that divides the length within this gives both ends
+
+
+class WorkspaceGrid(NamedTuple):
+    axes: tuple  # three 1-D arrays of coordinates [m]
+    box_min: np.ndarray  # (3,) [m]
+    box_max: np.ndarray  # (3,) [m]
+    spacing: np.ndarray  # (3,) [m]
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return tuple(len(axis) for axis in self.axes)
+
+    @property
+    def count(self) -> int:
+        return int(np.prod(self.shape))
+
+    @property
+    def points(self) -> np.ndarray:
+        """(N, 3) grid points in "ij" order, x slowest."""
+        mesh = np.meshgrid(*self.axes, indexing="ij")
+        return np.stack([m.ravel() for m in mesh], axis=1)
+
+    @property
+    def box_volume(self) -> float:
+        """[m^3] of the workspace box."""
+        return float(np.prod(self.box_max - self.box_min))
+
+    def volume(self, mask) -> float:
+        """[m^3] of the set of grid points where `mask` (N,) is true."""
+        mask = np.asarray(mask, dtype=bool)
+        return self.box_volume * float(mask.sum()) / mask.size
+
+
+def grid_counts(box_min, box_max, spacing) -> np.ndarray:
+    """Number of points along each axis."""
+    steps = np.floor((np.asarray(box_max, float) - np.asarray(box_min, float)) / np.asarray(spacing, float) + GRID_ROUNDING)
+    return steps.astype(np.int64) + 1
+
+
+def workspace_grid(workspace) -> WorkspaceGrid:
+    """The grid of a `mss.scene.Workspace`."""
+    box_min, box_max, spacing = (np.array(v, dtype=float) for v in (workspace.min, workspace.max, workspace.spacing))
+    counts = grid_counts(box_min, box_max, spacing)
+    axes = tuple(box_min[k] + np.arange(counts[k]) * spacing[k] for k in range(3))
+    return WorkspaceGrid(axes, box_min, box_max, spacing)

@@ -1,0 +1,17 @@
+"""Shared fixtures."""
+
+from pathlib import Path
+
+import pytest
+
+from tests.helpers import write_scene
+
+
+@pytest.fixture
+def scene_file(tmp_path) -> Path:
+    return write_scene(tmp_path)
+
+
+@pytest.fixture(scope="module")
+def module_scene_file(tmp_path_factory) -> Path:
+    return write_scene(tmp_path_factory.mktemp("scene"))
