@@ -6,7 +6,6 @@ and the in-memory scene. They are frozen: a layout search makes modified copies
 Mesh paths are held absolute once loaded, and written relative to the file on save.
 """
 
-import difflib
 import os
 from pathlib import Path
 from typing import Annotated, Literal
@@ -14,12 +13,13 @@ from typing import Annotated, Literal
 import numpy as np
 import trimesh
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .errors import SceneError
 from .files import write_text_atomic
 from .geometry import pose_matrix
 from .meshes import load_mesh
+from .validation import read_yaml_mapping, validate
 
 Real = Annotated[float, Field(strict=True)]
 Positive = Annotated[float, Field(strict=True, gt=0)]
@@ -222,17 +222,14 @@ def load_scene(path) -> Scene:
     Raises `SceneError` with one line (file, key, problem, fix) on any bad input.
     """
     path = Path(path)
-    raw = _read_yaml(path)
+    raw = read_yaml_mapping(path, SceneError, "name, mss, workspace, obstacles")
     written_meshes = {}
     obstacles = raw.get("obstacles")
     for index, obstacle in enumerate(obstacles if isinstance(obstacles, list) else []):
         if isinstance(obstacle, dict) and isinstance(obstacle.get("mesh"), str):
             written_meshes[index] = obstacle["mesh"]
             obstacle["mesh"] = _resolve_mesh_path(path, obstacle["mesh"], f"obstacles[{index}].mesh")
-    try:
-        scene = Scene.model_validate(raw)
-    except ValidationError as error:
-        raise SceneError(path, *_describe(error, raw)) from None
+    scene = validate(Scene, raw, path, SceneError)
     for index, obstacle in enumerate(scene.obstacles):
         if obstacle.kind == "mesh":
             key = f"obstacles[{index}] ({obstacle.name}).mesh '{written_meshes[index]}'"
@@ -244,81 +241,6 @@ def _resolve_mesh_path(scene_path: Path, written: str, key: str) -> str:
     if not written.strip():
         raise SceneError(scene_path, key, "mesh path is empty", "name an STL, OBJ or PLY file")
     return str((scene_path.parent / written).resolve())
-
-
-def _read_yaml(path: Path) -> dict:
-    if not path.is_file():
-        raise SceneError(path, "", "file not found", "check the path")
-    try:
-        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-        raise SceneError(path, where, f"malformed YAML: {problem}", "fix the syntax") from None
-    except UnicodeDecodeError:
-        raise SceneError(path, "", "not a UTF-8 text file", "give a YAML scene file") from None
-    if not isinstance(raw, dict):
-        raise SceneError(path, "", "the file must hold a YAML mapping (name, mss, workspace, obstacles)")
-    return raw
-
-
-def _describe(error: ValidationError, raw) -> tuple[str, str, str]:
-    """(key path, problem, fix) of the first validation error, in the file's own terms."""
-    first = error.errors()[0]
-    loc = [part for part in first["loc"] if part not in ("tagged-union", "function-after")]
-    key = _key_path(loc, raw)
-    problem = first["msg"].removeprefix("Value error, ")
-    fix = ""
-    if first["type"] == "extra_forbidden":
-        allowed = _allowed_keys(loc[:-1])
-        close = difflib.get_close_matches(str(loc[-1]), allowed, n=1)
-        problem = "unknown key"
-        fix = (f"did you mean '{close[0]}'? " if close else "") + f"allowed here: {', '.join(allowed)}"
-    elif first["type"] == "missing":
-        problem = "required key is missing"
-        fix = "add it"
-    if len(error.errors()) > 1:
-        fix = (fix + "; " if fix else "") + f"{len(error.errors()) - 1} more problem(s) after this one"
-    return key, problem, fix
-
-
-def _key_path(loc, raw) -> str:
-    parts, node = [], raw
-    for part in loc:
-        if isinstance(part, int):
-            item = node[part] if isinstance(node, list) and part < len(node) else None
-            name = item.get("name") if isinstance(item, dict) else None
-            parts.append(f"[{part}]" + (f" ({name})" if isinstance(name, str) else ""))
-        else:
-            parts.append(("." if parts else "") + str(part))
-        try:
-            node = node[part]
-        except (KeyError, IndexError, TypeError):
-            node = None
-    return "".join(parts) or "(top level)"
-
-
-def _allowed_keys(loc) -> list[str]:
-    """The keys a mapping at `loc` may hold, found by walking the models."""
-    model = Scene
-    for part in loc:
-        if isinstance(part, int):
-            continue
-        annotation = model.model_fields[part].annotation
-        model = next(
-            (a for a in _flatten(annotation) if isinstance(a, type) and issubclass(a, BaseModel)), None
-        )
-        if model is None:
-            return []
-    return list(model.model_fields)
-
-
-def _flatten(annotation):
-    args = getattr(annotation, "__args__", None)
-    if not args:
-        return [annotation]
-    return [leaf for arg in args for leaf in _flatten(arg)]
 
 
 def save_scene(scene: Scene, path) -> None:
