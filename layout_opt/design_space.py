@@ -1,0 +1,111 @@
+"""The design space: a design vector of the moving axes <-> a `Scene` layout.
+
+An axis is one coordinate of one obstacle pose (x, y, z [m], roll, pitch, yaw [rad]) or one
+pulley position (x, y, z [m]), named `<name>.<axis>` (e.g. `mockup_satellite.x`, `p1.z`), with
+absolute bounds in the lab frame. An axis given a bare number in the experiment is fixed at
+it for every candidate; an axis not named keeps its scene value. The baseline is the scene
+unchanged (fixed axes included), so its vector may lie outside the bounds.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mss.scene import Scene
+
+OBSTACLE_AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+@dataclass(frozen=True)
+class Axis:
+    group: str  # "obstacles" or "pulleys"
+    target: str  # obstacle or pulley name
+    axis: str  # x, y, z, roll, pitch, yaw
+    low: float
+    high: float
+
+    @property
+    def name(self) -> str:
+        return f"{self.target}.{self.axis}"
+
+
+@dataclass(frozen=True)
+class DesignSpace:
+    scene: Scene  # the baseline layout
+    axes: tuple[Axis, ...]  # the moving axes, in experiment order
+    fixed: tuple[tuple[str, str, str, float], ...]  # (group, target, axis, value) set on every candidate
+
+    @classmethod
+    def from_experiment(cls, experiment, scene: Scene) -> "DesignSpace":
+        """The space of an `experiment.Experiment` over its scene."""
+        axes, fixed = [], []
+        for group in ("obstacles", "pulleys"):
+            for target, bounds in getattr(experiment.search, group).items():
+                for axis, bound in bounds.model_dump(exclude_none=True).items():
+                    if isinstance(bound, (list, tuple)) and bound[0] < bound[1]:
+                        axes.append(Axis(group, target, axis, float(bound[0]), float(bound[1])))
+                    else:
+                        value = bound[0] if isinstance(bound, (list, tuple)) else bound
+                        fixed.append((group, target, axis, float(value)))
+        return cls(scene, tuple(axes), tuple(fixed))
+
+    @property
+    def names(self) -> list[str]:
+        return [axis.name for axis in self.axes]
+
+    @property
+    def low(self) -> np.ndarray:
+        return np.array([axis.low for axis in self.axes])
+
+    @property
+    def high(self) -> np.ndarray:
+        return np.array([axis.high for axis in self.axes])
+
+    @property
+    def movable_obstacles(self) -> list[str]:
+        names = {axis.target for axis in self.axes if axis.group == "obstacles"}
+        names |= {target for group, target, _, _ in self.fixed if group == "obstacles"}
+        return [o.name for o in self.scene.obstacles if o.name in names]
+
+    def values_of(self, scene: Scene) -> np.ndarray:
+        """The design vector of the moving axes as they are in `scene`."""
+        return np.array([_read(scene, axis.group, axis.target, axis.axis) for axis in self.axes])
+
+    @property
+    def baseline(self) -> np.ndarray:
+        return self.values_of(self.scene)
+
+    def layout(self, values) -> Scene:
+        """The scene with the fixed axes set and the moving axes at `values`."""
+        settings = [(g, t, a, v) for g, t, a, v in self.fixed]
+        settings += [(axis.group, axis.target, axis.axis, float(v)) for axis, v in zip(self.axes, values)]
+        scene = self.scene
+        for group, target, axis, value in settings:
+            scene = _write(scene, group, target, axis, value)
+        return scene
+
+    def to_unit(self, values) -> np.ndarray:
+        return (np.asarray(values, float) - self.low) / (self.high - self.low)
+
+    def from_unit(self, unit) -> np.ndarray:
+        return self.low + np.asarray(unit, float) * (self.high - self.low)
+
+
+def _read(scene: Scene, group: str, target: str, axis: str) -> float:
+    if group == "pulleys":
+        position = next(p.position for p in scene.mss.pulleys if p.name == target)
+        return float(position["xyz".index(axis)])
+    pose = scene.obstacle(target).pose
+    index = OBSTACLE_AXES.index(axis)
+    return float((pose.xyz + pose.rpy)[index])
+
+
+def _write(scene: Scene, group: str, target: str, axis: str, value: float) -> Scene:
+    if group == "pulleys":
+        position = list(next(p.position for p in scene.mss.pulleys if p.name == target))
+        position["xyz".index(axis)] = value
+        return scene.with_pulley_position(target, position)
+    pose = scene.obstacle(target).pose
+    coordinates = list(pose.xyz + pose.rpy)
+    coordinates[OBSTACLE_AXES.index(axis)] = value
+    return scene.with_obstacle_pose(target, coordinates[:3], coordinates[3:])

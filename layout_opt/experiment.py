@@ -1,0 +1,145 @@
+"""The experiment file: which obstacles and pulleys move and within what, the constraints, the
+objective and the optimiser. Validated like a scene (pydantic, unknown keys refused) and refused
+before anything is written.
+"""
+
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from mss.errors import InputFileError, SceneError
+from mss.scene import Scene, load_scene
+from mss.validation import read_yaml_mapping, validate
+
+from .design_space import DesignSpace
+
+Real = Annotated[float, Field(strict=True)]
+Bound = Real | tuple[Real, Real]  # a range [low, high], or a bare number that fixes the axis
+
+
+
+class ExperimentError(InputFileError):
+    """An experiment file is unusable: one line naming the file, the key and a fix."""
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class _AxisBounds(_Model):
+    @model_validator(mode="after")
+    def _not_reversed(self):
+        for axis, bound in self.model_dump(exclude_none=True).items():
+            if isinstance(bound, (list, tuple)) and bound[0] > bound[1]:
+                raise ValueError(f"{axis}: bounds are reversed ({bound[0]} > {bound[1]}), write [low, high]")
+        return self
+
+
+class ObstacleBounds(_AxisBounds):
+    """Absolute pose bounds of a movable obstacle, lab frame [m, rad]."""
+
+    x: Bound | None = None
+    y: Bound | None = None
+    z: Bound | None = None
+    roll: Bound | None = None
+    pitch: Bound | None = None
+    yaw: Bound | None = None
+
+
+class PulleyBounds(_AxisBounds):
+    """Absolute position bounds of a movable pulley [m]."""
+
+    x: Bound | None = None
+    y: Bound | None = None
+    z: Bound | None = None
+
+
+class Search(_Model):
+    obstacles: dict[str, ObstacleBounds] = {}
+    pulleys: dict[str, PulleyBounds] = {}
+
+
+class Box2(_Model):
+    min: tuple[Real, Real]
+    max: tuple[Real, Real]
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if any(low >= high for low, high in zip(self.min, self.max)):
+            raise ValueError("min must be below max on both axes")
+        return self
+
+
+class Box3(_Model):
+    min: tuple[Real, Real, Real]
+    max: tuple[Real, Real, Real]
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if any(low >= high for low, high in zip(self.min, self.max)):
+            raise ValueError("min must be below max on every axis")
+        return self
+
+
+class AttachedPoint(_Model):
+    """A D position fixed in a (movable) obstacle's frame [m]."""
+
+    obstacle: str
+    offset: tuple[Real, Real, Real]
+
+
+class Constraints(_Model):
+    floor: Box2 | None = None
+    clearance: Annotated[float, Field(strict=True, ge=0)] | None = None
+    keep_out: list[Box3] = []
+    required_feasible: list[tuple[Real, Real, Real] | AttachedPoint] = []
+
+
+class Objective(_Model):
+    kind: Literal["feasible_volume"] = "feasible_volume"
+    region: Box3 | None = None
+
+
+class Optimiser(_Model):
+    method: Literal["cmaes", "exhaustive", "refine"] = "cmaes"
+    budget: Annotated[int, Field(strict=True, ge=1)] = 300
+    seed: Annotated[int, Field(strict=True, ge=0)] = 0
+    workers: Annotated[int, Field(strict=True, ge=1)] = 1
+
+
+class Experiment(_Model):
+    scene: Path
+    search: Search = Search()
+    constraints: Constraints = Constraints()
+    objective: Objective = Objective()
+    optimiser: Optimiser = Optimiser()
+
+
+def load_experiment(path) -> tuple[Experiment, Scene]:
+    """Read and validate an experiment file and the scene it names; raise `MssError` if bad."""
+    path = Path(path)
+    raw = read_yaml_mapping(path, ExperimentError, "at least 'scene'")
+    experiment = validate(Experiment, raw, path, ExperimentError)
+    scene_path = (path.parent / experiment.scene).resolve()
+    try:
+        scene = load_scene(scene_path)
+    except SceneError as error:
+        raise ExperimentError(path, "scene", str(error)) from None
+    experiment = experiment.model_copy(update={"scene": scene_path})
+    _check_against_scene(path, experiment, scene)
+    if not DesignSpace.from_experiment(experiment, scene).axes:
+        raise ExperimentError(path, "search", "no axis moves", "give at least one range [low, high] with low < high")
+    return experiment, scene
+
+
+def _check_against_scene(path: Path, experiment: Experiment, scene: Scene) -> None:
+    obstacles = [o.name for o in scene.obstacles]
+    pulleys = [p.name for p in scene.mss.pulleys]
+    for group, known, bounds in (("obstacles", obstacles, experiment.search.obstacles), ("pulleys", pulleys, experiment.search.pulleys)):
+        unknown = [name for name in bounds if name not in known]
+        if unknown:
+            raise ExperimentError(path, f"search.{group}", f"unknown {group[:-1]} name(s): {', '.join(unknown)}", f"the scene has: {', '.join(known)}")
+    for index, point in enumerate(experiment.constraints.required_feasible):
+        if isinstance(point, AttachedPoint) and point.obstacle not in obstacles:
+            raise ExperimentError(path, f"constraints.required_feasible[{index}].obstacle", f"unknown obstacle '{point.obstacle}'", f"the scene has: {', '.join(obstacles)}")
