@@ -1,0 +1,119 @@
+"""The run journal: an Optuna study in RUN_DIR/study.db, one trial per candidate.
+
+Candidate id = trial number. A generation's proposals are written first, one atomic trial each
+(WAITING, with their design vector; rejected ones straight away as FAIL with their status); an
+evaluated candidate is then completed (its attributes, then its state, so a kill in between
+leaves it WAITING and it is simply re-run). Replaying the study gives every finished candidate,
+and the proposals still owed an evaluation, so a run killed at any moment resumes losing nothing.
+"""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import optuna
+from optuna.distributions import FloatDistribution
+from optuna.trial import TrialState, create_trial
+
+from mss.errors import MssError
+
+STUDY_NAME = "mss-layout"
+FINISHED = (TrialState.COMPLETE, TrialState.FAIL)
+VOLUME_KEYS = ("feasible_m3", "collision_infeasible_m3", "force_infeasible_m3")
+
+
+class RunDirError(MssError):
+    """RUN_DIR cannot be used for this run (foreign, corrupted, or not empty)."""
+
+
+@dataclass
+class Candidate:
+    """One proposed layout and, once finished, what came of it."""
+
+    id: int
+    generation: int
+    values: list[float]  # design vector, axis order of the design space
+    status: str = "pending"  # pending, ok, rejected:<constraint>, infeasible:required_feasible
+    violation: float = 0.0
+    volumes: dict = field(default_factory=dict)  # VOLUME_KEYS -> m^3
+    duration_s: float | None = None
+
+    @property
+    def finished(self) -> bool:
+        return self.status != "pending"
+
+    @property
+    def evaluated(self) -> bool:
+        """Counts against the budget: the evaluator ran on it."""
+        return self.finished and not self.status.startswith("rejected")
+
+
+class Journal:
+    """Reads and appends candidates of one run; `meta` identifies the run's experiment."""
+
+    def __init__(self, storage_url: str, meta: dict):
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        self.storage = optuna.storages.RDBStorage(storage_url, engine_kwargs={"connect_args": {"timeout": 60}})
+        self.study = optuna.create_study(storage=self.storage, study_name=STUDY_NAME, direction="maximize", load_if_exists=True)
+        stored = self.study.user_attrs.get("meta")
+        if stored is None:
+            self.study.set_user_attr("meta", meta)
+        elif stored != meta:
+            differing = sorted(k for k in set(stored) | set(meta) if stored.get(k) != meta.get(k))
+            raise RunDirError(f"{storage_url}: the journal belongs to another run (differs in: {', '.join(differing)}); use a new RUN_DIR")
+        self.axis_names = meta["axes"]
+
+    @classmethod
+    def in_run_dir(cls, run_dir: Path, meta: dict) -> "Journal":
+        return cls(f"sqlite:///{Path(run_dir).resolve() / 'study.db'}", meta)
+
+    def candidates(self) -> list[Candidate]:
+        """Every journaled candidate in id order."""
+        trials = self.study.get_trials(deepcopy=False)
+        return [self._candidate(t) for t in sorted(trials, key=lambda t: t.number)]
+
+    def _candidate(self, trial) -> Candidate:
+        attrs = trial.user_attrs
+        finished = trial.state in FINISHED and "status" in attrs
+        return Candidate(
+            id=trial.number,
+            generation=attrs["generation"],
+            values=[trial.params[name] for name in self.axis_names],
+            status=attrs["status"] if finished else "pending",
+            violation=attrs.get("violation", 0.0) if finished else 0.0,
+            volumes={k: attrs[k] for k in VOLUME_KEYS if k in attrs} if finished else {},
+            duration_s=attrs.get("duration_s") if finished else None,
+        )
+
+    def propose(self, candidate: Candidate) -> None:
+        """Append a proposal (atomically: one trial); a rejected one is finished at once."""
+        expected = len(self.study.get_trials(deepcopy=False))
+        if candidate.id != expected:
+            raise RunDirError(f"journal out of step: proposing candidate {candidate.id} but the journal has {expected}")
+        values = [float(v) for v in candidate.values]
+        params = dict(zip(self.axis_names, values))
+        distributions = {name: FloatDistribution(v - 1.0, v + 1.0) for name, v in params.items()}
+        attrs = {"generation": candidate.generation}
+        state = TrialState.WAITING
+        if candidate.finished:
+            attrs |= self._result_attrs(candidate)
+            state = TrialState.FAIL
+        self.study.add_trial(create_trial(state=state, params=params, distributions=distributions, user_attrs=attrs))
+
+    def finish(self, candidate: Candidate) -> None:
+        """Record an evaluated candidate: attributes first, the state last."""
+        trial_id = self.storage.get_trial_id_from_study_id_trial_number(self.study._study_id, candidate.id)
+        for key, value in self._result_attrs(candidate).items():
+            self.storage.set_trial_user_attr(trial_id, key, value)
+        value = candidate.volumes.get("feasible_m3", 0.0)
+        self.storage.set_trial_state_values(trial_id, TrialState.COMPLETE, [value])
+
+    @staticmethod
+    def _result_attrs(candidate: Candidate) -> dict:
+        attrs = {"status": candidate.status, "violation": float(candidate.violation)}
+        attrs |= {k: float(v) for k, v in candidate.volumes.items()}
+        if candidate.duration_s is not None:
+            attrs["duration_s"] = float(candidate.duration_s)
+        return attrs
+
+
+__all__ = ["Journal", "Candidate", "RunDirError"]
