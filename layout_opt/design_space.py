@@ -75,8 +75,13 @@ class DesignSpace:
     def baseline(self) -> np.ndarray:
         return self.values_of(self.scene)
 
-    def layout(self, values) -> Scene:
-        """The scene with the fixed axes set and the moving axes at `values`."""
+    def layout(self, values, baseline: bool = False) -> Scene:
+        """The scene with the fixed axes set and the moving axes at `values`.
+
+        `baseline`: the unchanged scene, fixed axes not applied (candidate 0).
+        """
+        if baseline:
+            return self.scene
         settings = [(g, t, a, v) for g, t, a, v in self.fixed]
         settings += [(axis.group, axis.target, axis.axis, float(v)) for axis, v in zip(self.axes, values)]
         scene = self.scene

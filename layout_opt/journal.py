@@ -14,15 +14,11 @@ import optuna
 from optuna.distributions import FloatDistribution
 from optuna.trial import TrialState, create_trial
 
-from mss.errors import MssError
+from .errors import RunDirError
 
 STUDY_NAME = "mss-layout"
 FINISHED = (TrialState.COMPLETE, TrialState.FAIL)
 VOLUME_KEYS = ("feasible_m3", "collision_infeasible_m3", "force_infeasible_m3")
-
-
-class RunDirError(MssError):
-    """RUN_DIR cannot be used for this run (foreign, corrupted, or not empty)."""
 
 
 @dataclass
@@ -116,4 +112,4 @@ class Journal:
         return attrs
 
 
-__all__ = ["Journal", "Candidate", "RunDirError"]
+__all__ = ["Journal", "Candidate"]

@@ -1,0 +1,45 @@
+"""The `mss-layout` command line: one subcommand per job, bad input refused in one line.
+
+Every command validates all of its input before it creates or writes anything. Errors that are
+the user's (`mss.errors.MssError`) print one line and exit 2; `--debug` shows the traceback.
+"""
+
+import argparse
+import sys
+
+from rich.console import Console
+
+from mss.errors import MssError
+
+from .commands import COMMANDS
+
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="mss-layout", description=__doc__.splitlines()[0])
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of refused input")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for command in COMMANDS:
+        command.register(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    console = Console()
+    try:
+        return args.run(args, console)
+    except MssError as error:
+        if args.debug:
+            raise
+        print(f"mss-layout {args.command}: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"mss-layout {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

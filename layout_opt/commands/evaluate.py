@@ -1,0 +1,58 @@
+"""`mss-layout evaluate`: feasibility maps of one scene (summary, maps.npz, STL maps)."""
+
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from ..errors import UsageError
+
+
+def register(sub):
+    p = sub.add_parser("evaluate", help="feasibility maps of one scene: summary, maps.npz, STL maps")
+    p.add_argument("scene", type=Path, help="scene YAML file")
+    p.add_argument("--out", type=Path, required=True, help="output folder (created after validation)")
+    p.add_argument("--method", choices=("fast", "reference"), default="fast", help="fast (default) or the per-point reference")
+    p.add_argument("--inflate", type=float, default=0.0, metavar="M", help="grow the STL maps by M metres (default 0)")
+    p.set_defaults(run=run)
+
+
+def run(args, console: Console) -> int:
+    from mss.evaluate import evaluate
+    from mss.scene import load_scene
+
+    from ..outputs import summary, write_evaluation
+    from ..progress import stage_progress
+
+    if not (args.inflate >= 0):
+        raise UsageError(f"--inflate: must be a length >= 0 in metres, got {args.inflate}")
+    scene = load_scene(args.scene)
+    _prepare_folder(args.out)
+    with stage_progress(console, enabled=args.method == "reference") as progress:
+        maps = evaluate(scene, args.method, progress=progress)
+    data = summary(maps, scene.name, args.scene, args.method)
+    timings = write_evaluation(args.out, maps, data, args.inflate, scene.mss.coupling_offset)
+    _print_volumes(console, data, timings, args.out)
+    return 0
+
+
+def _prepare_folder(folder: Path) -> None:
+    if folder.exists() and not folder.is_dir():
+        raise UsageError(f"--out: '{folder}' exists and is not a folder; choose another path")
+    folder.mkdir(parents=True, exist_ok=True)
+
+
+def _print_volumes(console: Console, data: dict, timings: dict, out: Path) -> None:
+    table = Table(title=f"{data['scene']}: {data['grid']['count']} grid points, method {data['method']}")
+    table.add_column("set")
+    table.add_column("volume [m^3]", justify="right")
+    table.add_column("share", justify="right")
+    table.add_column("points", justify="right")
+    workspace = data["volume_m3"]["workspace"]
+    for key, volume in data["volume_m3"].items():
+        table.add_row(key.replace("_", " "), f"{volume:.3f}", f"{volume / workspace:6.1%}", str(data["counts"][key]))
+    console.print(table)
+    blocking = ", ".join(f"{name} {count}" for name, count in data["blocked_by"].items())
+    console.print(f"points blocked by: {blocking or 'nothing'}")
+    console.print("seconds: " + ", ".join(f"{stage} {seconds:.3f}" for stage, seconds in timings.items()))
+    console.print(f"wrote {out}/")

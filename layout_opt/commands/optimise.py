@@ -1,0 +1,32 @@
+"""`mss-layout optimise`: search obstacle placements and pulley positions."""
+
+from pathlib import Path
+
+from rich.console import Console
+
+from ..errors import UsageError
+
+
+def register(sub):
+    p = sub.add_parser("optimise", help="search obstacle placements and pulley positions for the largest feasible volume")
+    p.add_argument("experiment", type=Path, help="experiment YAML file")
+    p.add_argument("--out", type=Path, required=True, help="run folder (RUN_DIR)")
+    p.add_argument("--budget", type=int, help="evaluated layouts, baseline included (overrides the file)")
+    p.add_argument("--workers", type=int, help="worker processes (overrides the file)")
+    p.add_argument("--seed", type=int, help="random seed (overrides the file)")
+    p.add_argument("--method", choices=("cmaes", "exhaustive", "refine"), help="optimiser (overrides the file)")
+    p.add_argument("--resume", action="store_true", help="continue the run in RUN_DIR (or start it if missing)")
+    p.set_defaults(run=run)
+
+
+def run(args, console: Console) -> int:
+    from ..optimise import optimise
+
+    for flag in ("budget", "workers"):
+        value = getattr(args, flag)
+        if value is not None and value < 1:
+            raise UsageError(f"--{flag}: must be at least 1, got {value}")
+    if args.seed is not None and args.seed < 0:
+        raise UsageError(f"--seed: must be >= 0, got {args.seed}")
+    overrides = {k: getattr(args, k) for k in ("budget", "workers", "seed", "method") if getattr(args, k) is not None}
+    return optimise(args.experiment, args.out, overrides, args.resume, console)

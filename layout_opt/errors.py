@@ -1,0 +1,11 @@
+"""Errors of the command line and the search, beside `mss.errors` (all are `MssError`)."""
+
+from mss.errors import MssError
+
+
+class UsageError(MssError):
+    """A command-line argument is unusable."""
+
+
+class RunDirError(MssError):
+    """RUN_DIR cannot be used for this run (foreign, corrupted, or not empty)."""

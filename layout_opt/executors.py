@@ -1,0 +1,63 @@
+"""Where candidates are evaluated: in this process, or in a local pool of worker processes.
+
+Each worker receives the design space and the experiment once (at start-up), keeps its own
+`Evaluator` cache, and turns (id, design vector) into (id, Assessment). Results come back as
+they finish; the run loop journals them in any order, ids being fixed beforehand.
+"""
+
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+from mss.evaluate import Evaluator
+
+from .objective import assess
+
+_worker_context = None  # (space, experiment, evaluator) of this worker process
+
+
+def _start_worker(space, experiment) -> None:
+    global _worker_context
+    _worker_context = (space, experiment, Evaluator())
+
+
+def assess_candidate(space, experiment, evaluator, candidate_id: int, values):
+    """(id, Assessment) of candidate `candidate_id`; candidate 0 is the unchanged scene."""
+    return candidate_id, assess(space.layout(values, baseline=candidate_id == 0), experiment, evaluator)
+
+
+def _assess(candidate_id: int, values):
+    return assess_candidate(*_worker_context, candidate_id, values)
+
+
+class InlineExecutor:
+    """Evaluates in the calling process, one candidate after the other."""
+
+    def __init__(self, space, experiment):
+        self.space, self.experiment, self.evaluator = space, experiment, Evaluator()
+
+    def run(self, tasks):
+        for candidate_id, values in tasks:
+            yield assess_candidate(self.space, self.experiment, self.evaluator, candidate_id, values)
+
+    def close(self):
+        pass
+
+
+class PoolExecutor:
+    """A local pool of `workers` processes."""
+
+    def __init__(self, space, experiment, workers: int):
+        self.pool = ProcessPoolExecutor(max_workers=workers, initializer=_start_worker, initargs=(space, experiment))
+
+    def run(self, tasks):
+        pending = {self.pool.submit(_assess, candidate_id, values) for candidate_id, values in tasks}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield future.result()
+
+    def close(self):
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+def make_executor(space, experiment, workers: int):
+    return InlineExecutor(space, experiment) if workers <= 1 else PoolExecutor(space, experiment, workers)

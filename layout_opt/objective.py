@@ -1,0 +1,60 @@
+"""The objective of a layout: the feasible volume [m^3], once its required points are feasible.
+
+`assess` is what a worker runs for one candidate: the experiment's `required_feasible` points
+first (a handful of points, so a layout that fails them costs little), then the whole grid by
+the fast path, through an `mss.evaluate.Evaluator` that reuses what did not change.
+"""
+
+import time
+from typing import NamedTuple
+
+import numpy as np
+
+from mss.evaluate import Evaluator, check_points
+from mss.geometry import transform_points
+from mss.scene import Scene
+
+from .experiment import AttachedPoint
+
+
+class Assessment(NamedTuple):
+    status: str  # "ok" or "infeasible:required_feasible"
+    violation: float  # required points that are not feasible
+    volumes: dict  # feasible_m3, collision_infeasible_m3, force_infeasible_m3 (ok only)
+    duration_s: float
+
+
+def required_points(layout: Scene, required) -> np.ndarray:
+    """(K, 3) lab-frame D positions of the `required_feasible` entries in `layout`."""
+    points = []
+    for entry in required:
+        if isinstance(entry, AttachedPoint):
+            points.append(transform_points(layout.obstacle(entry.obstacle).transform, [entry.offset])[0])
+        else:
+            points.append(np.asarray(entry, float))
+    return np.array(points).reshape(-1, 3)
+
+
+def region_mask(points: np.ndarray, region) -> np.ndarray:
+    """Grid points inside the objective's region box (all of them without one)."""
+    if region is None:
+        return np.ones(len(points), bool)
+    return ((points >= np.asarray(region.min)) & (points <= np.asarray(region.max))).all(axis=1)
+
+
+def assess(layout: Scene, experiment, evaluator: Evaluator) -> Assessment:
+    """Evaluate one layout that met the geometric constraints."""
+    start = time.perf_counter()
+    points = required_points(layout, experiment.constraints.required_feasible)
+    if len(points):
+        failing = int((~check_points(layout, points).feasible).sum())
+        if failing:
+            return Assessment("infeasible:required_feasible", float(failing), {}, time.perf_counter() - start)
+    maps = evaluator.evaluate(layout)
+    inside = region_mask(maps.points, experiment.objective.region)
+    volumes = {
+        "feasible_m3": maps.grid.volume(maps.feasible & inside),
+        "collision_infeasible_m3": maps.volumes["collision_infeasible"],
+        "force_infeasible_m3": maps.volumes["force_infeasible"],
+    }
+    return Assessment("ok", 0.0, volumes, time.perf_counter() - start)

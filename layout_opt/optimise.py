@@ -1,0 +1,62 @@
+"""The `optimise` command: validate, open (or resume) RUN_DIR, run the search, write the results."""
+
+from pathlib import Path
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from .experiment import load_experiment
+from .errors import RunDirError
+from .journal import Journal
+from .run import Run, RunSettings, best_candidate, run_meta
+from .run_outputs import write_best, write_candidates_csv
+
+
+def prepare_run_dir(run_dir: Path, resume: bool) -> None:
+    """Refuse a non-empty RUN_DIR unless resuming; create it if missing."""
+    if run_dir.exists() and not run_dir.is_dir():
+        raise RunDirError(f"--out: '{run_dir}' exists and is not a folder; choose another path")
+    if run_dir.is_dir() and any(run_dir.iterdir()) and not resume:
+        raise RunDirError(f"--out: '{run_dir}' is not empty; pass --resume to continue that run, or choose a new folder")
+    if resume and run_dir.is_dir() and any(run_dir.iterdir()) and not (run_dir / "study.db").is_file():
+        raise RunDirError(f"--out: '{run_dir}' holds no study.db, so it is not a run folder of mss-layout; choose another path")
+    run_dir.mkdir(parents=True, exist_ok=True)
+
+
+def optimise(experiment_path: Path, run_dir: Path, overrides: dict, resume: bool, console: Console) -> int:
+    experiment, scene = load_experiment(experiment_path)
+    settings = RunSettings(**(experiment.optimiser.model_dump() | overrides))
+    prepare_run_dir(run_dir, resume)
+    run = Run(experiment, scene, None, settings)
+    journal = Journal.in_run_dir(run_dir, run_meta(experiment, settings, run.space, run.optimiser))
+    run.journal = journal
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    try:
+        with Progress(*columns, console=console) as bars:
+            task = bars.add_task("best -", total=settings.budget)
+
+            def on_finish(candidate, best):
+                if candidate.evaluated:
+                    bars.advance(task)
+                volume = f"{best.volumes['feasible_m3']:.3f} m^3 (#{best.id})" if best else "-"
+                bars.update(task, description=f"best {volume}")
+
+            run.on_finish = on_finish
+            candidates = run.execute()
+    except KeyboardInterrupt:
+        write_candidates_csv(run_dir / "candidates.csv", journal.candidates(), run.space.names)
+        console.print(f"interrupted; the journal is intact. Resume with: mss-layout optimise {experiment_path} --out {run_dir} --resume")
+        return 130
+    write_candidates_csv(run_dir / "candidates.csv", candidates, run.space.names)
+    best = best_candidate(candidates)
+    if best is None:
+        console.print("no candidate met the constraints; nothing written to best/")
+        return 1
+    data = write_best(run_dir / "best", run.space.layout(best.values, baseline=best.id == 0), best, candidates[0])
+    evaluated = sum(c.evaluated for c in candidates)
+    console.print(
+        f"best: candidate {best.id}, feasible {best.volumes['feasible_m3']:.3f} m^3 "
+        f"(baseline {data['baseline_volume_m3']:.3f} m^3, {100 * (data['improvement_ratio'] - 1):+.1f}%); "
+        f"{evaluated} evaluated, {len(candidates) - evaluated} rejected; wrote {run_dir}/"
+    )
+    return 0

@@ -1,0 +1,62 @@
+"""What `evaluate` writes for one layout: summary.json, timing.json, maps.npz and the STL maps.
+
+`summary.json` holds no timings, so the same scene gives the same bytes; timings go to
+timing.json. Every file is written atomically.
+"""
+
+import hashlib
+import io
+import json
+import time
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+import numpy as np
+
+from mss.evaluate import FeasibilityMaps
+from mss.files import write_atomic, write_text_atomic
+from mss.maps import map_meshes, write_stl
+
+
+def package_version() -> str:
+    try:
+        return version("mss-layout")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def summary(maps: FeasibilityMaps, scene_name: str, scene_path: Path, method: str) -> dict:
+    """The evaluate summary (see the README): volumes, counts, grid and what blocks."""
+    grid = maps.grid
+    return {
+        "scene": scene_name,
+        "scene_sha256": hashlib.sha256(Path(scene_path).read_bytes()).hexdigest(),
+        "version": package_version(),
+        "method": method,
+        "grid": {"shape": list(grid.shape), "count": grid.count, "spacing": [float(s) for s in grid.spacing]},
+        "volume_m3": maps.volumes,
+        "counts": maps.counts,
+        "blocked_by": maps.blocked_by,
+    }
+
+
+def json_bytes(data) -> bytes:
+    return (json.dumps(data, indent=2) + "\n").encode("utf-8")
+
+
+def write_evaluation(folder: Path, maps: FeasibilityMaps, summary_data: dict, inflate: float, coupling_offset: float) -> dict:
+    """Write the evaluate outputs into `folder` (which exists); return the seconds per stage."""
+    timings = dict(maps.timings)
+    start = time.perf_counter()
+    meshes = map_meshes(maps, inflate=inflate, coupling_offset=coupling_offset)
+    timings["meshing"] = time.perf_counter() - start
+    start = time.perf_counter()
+    for stem, mesh in meshes.items():
+        write_stl(mesh, folder / f"{stem}.stl")
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **maps.arrays())
+    write_atomic(folder / "maps.npz", buffer.getvalue())
+    write_atomic(folder / "summary.json", json_bytes(summary_data))
+    timings["writing"] = time.perf_counter() - start
+    write_text_atomic(folder / "timing.json", json.dumps({"seconds": timings}, indent=2) + "\n")
+    return timings

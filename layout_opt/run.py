@@ -1,0 +1,137 @@
+"""One optimisation run: propose a generation, reject what breaks a constraint, evaluate the rest
+in parallel, journal each as it finishes, and repeat until the budget is spent.
+
+Reproducible and resumable: candidate 0 is the baseline (generation 0); generation g >= 1 is
+proposed from the seed and the journal of generations < g only, with a fixed size; a run killed
+at any moment is resumed from the journal (finished candidates are kept, pending ones re-run
+with their stored design), and ends with the candidates of an uninterrupted run.
+"""
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .constraints import first_violation
+from .design_space import DesignSpace
+from .executors import make_executor
+from .errors import RunDirError
+from .journal import Candidate, Journal
+from .optimisers import Told, make_optimiser
+from .optimisers.base import Optimiser
+
+PROPOSAL_CAP = 10  # a run stops after this many times `budget` proposals at most
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    method: str
+    budget: int
+    seed: int
+    workers: int
+
+
+def run_meta(experiment, settings: RunSettings, space: DesignSpace, optimiser: Optimiser) -> dict:
+    """What a resumed run must share with the journal: everything that shapes the proposals."""
+    shaping = experiment.model_dump(mode="json", exclude={"optimiser"})
+    shaping["scene_sha256"] = hashlib.sha256(Path(experiment.scene).read_bytes()).hexdigest()
+    return {
+        "experiment_sha256": hashlib.sha256(json.dumps(shaping, sort_keys=True).encode()).hexdigest(),
+        "axes": space.names,
+        "method": settings.method,
+        "seed": settings.seed,
+        "generation_size": optimiser.generation_size,
+    }
+
+
+def told(candidates: list[Candidate]) -> list[Told]:
+    return [
+        Told(c.id, c.generation, np.array(c.values), c.status, c.volumes.get("feasible_m3"), c.violation)
+        for c in candidates
+        if c.finished
+    ]
+
+
+def best_candidate(candidates: list[Candidate]) -> Candidate | None:
+    """The largest feasible volume among candidates meeting every constraint; ties: lowest id."""
+    ok = [c for c in candidates if c.status == "ok"]
+    return max(ok, key=lambda c: (c.volumes["feasible_m3"], -c.id)) if ok else None
+
+
+class Run:
+    """Drives one run over a journal; `on_finish(candidate, best)` reports progress."""
+
+    def __init__(self, experiment, scene, journal: Journal | None, settings: RunSettings, on_finish=None, optimiser=None):
+        self.experiment, self.settings, self.journal = experiment, settings, journal
+        self.space = DesignSpace.from_experiment(experiment, scene)
+        self.optimiser = optimiser or make_optimiser(settings.method, self.space, settings.seed, settings.budget)
+        self.on_finish = on_finish or (lambda candidate, best: None)
+
+    def _proposals(self, generation: int, candidates: list[Candidate]) -> list[np.ndarray]:
+        if generation == 0:
+            return [self.space.baseline]
+        history = told([c for c in candidates if c.generation < generation])
+        return self.optimiser.propose(generation, history)
+
+    def _journal_generation(self, generation: int, candidates: list[Candidate]) -> list[Candidate]:
+        """Journal what generation `generation` still lacks; return its candidates."""
+        first_id = sum(1 for c in candidates if c.generation < generation)
+        evaluated = sum(1 for c in candidates if c.generation < generation and c.evaluated)
+        members = []
+        if evaluated >= self.settings.budget:
+            return members
+        for offset, values in enumerate(self._proposals(generation, candidates)):
+            if evaluated >= self.settings.budget or first_id + offset >= PROPOSAL_CAP * self.settings.budget:
+                break
+            candidate_id = first_id + offset
+            if candidate_id < len(candidates):
+                candidate = candidates[candidate_id]
+                if candidate.generation != generation or not np.allclose(candidate.values, values, rtol=0, atol=1e-12):
+                    raise RunDirError(f"journal candidate {candidate_id} does not match this experiment's proposal; use a new RUN_DIR")
+            else:
+                candidate = Candidate(candidate_id, generation, [float(v) for v in values])
+                if generation > 0:
+                    layout = self.space.layout(values)
+                    violation = first_violation(layout, self.space.movable_obstacles, self.experiment.constraints)
+                    if violation is not None:
+                        candidate.status, candidate.violation = f"rejected:{violation.constraint}", violation.amount
+                self.journal.propose(candidate)
+            members.append(candidate)
+            evaluated += not candidate.status.startswith("rejected")
+        return members
+
+    def execute(self) -> list[Candidate]:
+        """Run (or resume) to the end; return every candidate."""
+        executor = make_executor(self.space, self.experiment, self.settings.workers)
+        try:
+            generation = 0
+            while members := self._journal_generation(generation, candidates := self.journal.candidates()):
+                best = best_candidate(candidates)
+                for candidate in members:
+                    if candidate.finished:
+                        self.on_finish(candidate, best)
+                pending = {c.id: c for c in members if not c.finished}
+                for candidate_id, assessment in executor.run([(c.id, c.values) for c in pending.values()]):
+                    candidate = pending[candidate_id]
+                    candidate.status, candidate.violation = self._status(candidate, assessment)
+                    candidate.volumes, candidate.duration_s = assessment.volumes, assessment.duration_s
+                    self.journal.finish(candidate)
+                    best = best_candidate([c for c in (best, candidate) if c is not None])
+                    self.on_finish(candidate, best)
+                generation += 1
+        finally:
+            executor.close()
+        return self.journal.candidates()
+
+    def _status(self, candidate: Candidate, assessment) -> tuple[str, float]:
+        """The baseline is evaluated whatever it breaks, but counts as best only if it breaks nothing."""
+        if candidate.generation == 0 and assessment.status == "ok":
+            violation = first_violation(self.space.scene, self.space.movable_obstacles, self.experiment.constraints)
+            if violation is not None:
+                return f"infeasible:{violation.constraint}", violation.amount
+        return assessment.status, assessment.violation
+
+
+__all__ = ["Run", "RunSettings", "run_meta", "best_candidate"]
