@@ -1,12 +1,16 @@
 """The `optimise` command: validate, open (or resume) RUN_DIR, run the search, write the results."""
 
+import dataclasses
+import json
 from pathlib import Path
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from .experiment import load_experiment
+from mss.files import write_text_atomic
+
 from .errors import RunDirError
+from .experiment import load_experiment
 from .journal import Journal
 from .run import Run, RunSettings, best_candidate, run_meta
 from .run_outputs import write_best, write_candidates_csv
@@ -23,6 +27,30 @@ def prepare_run_dir(run_dir: Path, resume: bool) -> None:
     run_dir.mkdir(parents=True, exist_ok=True)
 
 
+RUN_INFO = "run.json"
+
+
+def write_run_info(run_dir: Path, experiment_path: Path, experiment, settings: RunSettings) -> None:
+    """RUN_DIR/run.json: which experiment and scene made the run (for export and review)."""
+    info = {
+        "experiment": str(Path(experiment_path).resolve()),
+        "scene": str(experiment.scene),
+        "settings": dataclasses.asdict(settings),
+    }
+    write_text_atomic(run_dir / RUN_INFO, json.dumps(info, indent=2) + "\n")
+
+
+def read_run_info(run_dir: Path) -> dict:
+    """The run.json of RUN_DIR; `RunDirError` if RUN_DIR is not a run folder."""
+    path = Path(run_dir) / RUN_INFO
+    if not path.is_file() or not (Path(run_dir) / "study.db").is_file():
+        raise RunDirError(f"'{run_dir}' is not a run folder of mss-layout optimise (no {RUN_INFO} or study.db)")
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise RunDirError(f"{path}: corrupted ({error}); the journal study.db may still be intact") from None
+
+
 def optimise(experiment_path: Path, run_dir: Path, overrides: dict, resume: bool, console: Console) -> int:
     experiment, scene = load_experiment(experiment_path)
     settings = RunSettings(**(experiment.optimiser.model_dump() | overrides))
@@ -30,6 +58,7 @@ def optimise(experiment_path: Path, run_dir: Path, overrides: dict, resume: bool
     run = Run(experiment, scene, None, settings)
     journal = Journal.in_run_dir(run_dir, run_meta(experiment, settings, run.space, run.optimiser))
     run.journal = journal
+    write_run_info(run_dir, experiment_path, experiment, settings)
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     try:
         with Progress(*columns, console=console) as bars:
