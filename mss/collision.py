@@ -496,7 +496,7 @@ def near_grid(triangles: np.ndarray, distance: float):
     longest = np.linalg.norm(triangles - np.roll(triangles, 1, axis=1), axis=2).max(axis=1)
     pitch = distance / 2
     while True:
-        spacing = pitch / 2
+        spacing = pitch  # k = ceil(distance / pitch + 1) = 3 cells at the starting pitch
         k = int(math.ceil((distance + spacing) / pitch))
         origin = low - (k + 1) * pitch
         shape = (np.ceil((high - origin) / pitch).astype(np.int64) + k + 2)
@@ -513,7 +513,7 @@ def near_grid(triangles: np.ndarray, distance: float):
         group = triangles[divisions == n]
         for chunk in range(0, len(group), max(1, 200_000 // len(weights))):
             block = group[chunk : chunk + max(1, 200_000 // len(weights))]
-            samples_xyz = np.einsum("pk,fkc->fpc", weights, block).reshape(-1, 3)
+            samples_xyz = np.matmul(weights[None], block).reshape(-1, 3)
             cells = np.floor((samples_xyz - origin) / pitch).astype(np.int64)
             occupied[tuple(cells.T)] = True
     mask = ndimage.maximum_filter(occupied, size=2 * k + 1, mode="constant", cval=False)

@@ -272,3 +272,48 @@ def test_collisions_combine_obstacle_collisions_and_a_move_changes_one_column(me
     np.testing.assert_array_equal(after.blocked[:, [0, 2]], result.blocked[:, [0, 2]])
     np.testing.assert_array_equal(after.blocked[:, 1], obstacle_collisions(moved.obstacles[1], mss, points) >= 0)
     assert (after.blocked[:, 1] != result.blocked[:, 1]).any()
+
+
+# --- the conservative structures of the mesh path ---------------------------------------------
+
+
+@settings(deadline=None, max_examples=30)
+@given(seed=st.integers(0, 2**31), radius=st.floats(0.005, 0.1))
+def test_shell_prism_holds_triangle_grown_by_radius_and_stays_within_sqrt3_radius(seed, radius):
+    from scipy.spatial import ConvexHull
+
+    from mss.collision import shell_prisms
+
+    rng = np.random.default_rng(seed)
+    triangle = rng.uniform(-1.0, 1.0, size=(1, 3, 3)) * rng.uniform(0.01, 1.0, size=3)[None, :, None]
+    assume(np.linalg.norm(np.cross(triangle[0, 1] - triangle[0, 0], triangle[0, 2] - triangle[0, 0])) > 1e-4)
+    prism = shell_prisms(triangle, radius)
+    hull = ConvexHull(prism.vertices)
+    weights = rng.dirichlet(np.ones(3), size=400)
+    offsets = rng.normal(size=(400, 3))
+    offsets *= (radius * rng.uniform(0.0, 1.0, 400) ** (1 / 3) / np.linalg.norm(offsets, axis=1))[:, None]
+    grown = weights @ triangle[0] + offsets  # points of triangle + ball(radius)
+    assert (grown @ hull.equations[:, :3].T + hull.equations[:, 3] <= 1e-12).all()
+    surface = trimesh.Trimesh(triangle[0], [[0, 1, 2]], process=False)
+    _, distance, _ = trimesh.proximity.closest_point(surface, prism.vertices)
+    assert distance.max() <= math.sqrt(3.0) * radius * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("name", ["ico", "union"])
+def test_near_mask_holds_every_point_within_its_distance(name, mesh_files):
+    from mss.collision import near_grid
+    from mss.meshes import load_mesh
+
+    mesh = load_mesh(mesh_files[name], 1.3, mesh_files[name], "mesh")
+    distance = 0.03
+    origin, pitch, grid = near_grid(np.asarray(mesh.triangles), distance)
+    rng = np.random.default_rng(5)
+    surface, face = trimesh.sample.sample_surface(mesh, 3000, seed=5)
+    points = surface + rng.normal(size=(3000, 3)) * 0.03
+    _, exact, _ = trimesh.proximity.closest_point(mesh, points)
+    index = np.floor((points - origin) / pitch).astype(int)
+    inside = np.all((index >= 0) & (index < grid.shape), axis=1)
+    near = np.zeros(len(points), dtype=bool)
+    near[inside] = grid[tuple(index[inside].T)]
+    assert near[exact <= distance].all()
+    assert (exact <= distance).sum() > 500 and not near[exact > 4 * distance].any()
