@@ -157,7 +157,9 @@ def mesh_contains_body(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
     """(N,) bool: body-frame `points` (N, 3) inside the closed `mesh` (trimesh `contains`, embree).
 
     Both implementations call this one function, so they agree on it; it is undefined within
-    about 1e-6 m of the surface, where the platform sphere touches the surface anyway.
+    about 1e-6 m of the surface, where the platform sphere touches the surface anyway. (trimesh
+    re-casts the rare point whose two parity rays disagree in a random direction, so such a
+    point could in principle differ between two calls.)
     """
     if len(points) == 0:
         return np.zeros(0, dtype=bool)
