@@ -13,7 +13,7 @@ from typing import Annotated, Literal
 import numpy as np
 import trimesh
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from .errors import SceneError
 from .files import write_text_atomic
@@ -49,21 +49,35 @@ class MSS(_Model):
     cable_length_limits: tuple[Real, Real] | None = None
     coupling_diameter: Positive | None = None
 
-    @model_validator(mode="after")
-    def _check_ranges(self):
-        f_min, f_max = self.tension_limits
+    @field_validator("tension_limits")
+    @classmethod
+    def _tension_range(cls, limits):
+        f_min, f_max = limits
         if f_min < 0:
-            raise ValueError("tension_limits: f_min must be >= 0 N")
+            raise ValueError("f_min must be >= 0 N")
         if f_min >= f_max:
-            raise ValueError("tension_limits: f_min must be below f_max ([f_min, f_max] in N)")
-        if isinstance(self.suspension_force, tuple) and self.suspension_force[0] > self.suspension_force[1]:
-            raise ValueError("suspension_force: range is reversed, write [f_z_min, f_z_max]")
-        if self.cable_length_limits is not None:
-            low, high = self.cable_length_limits
-            if not 0 <= low < high:
-                raise ValueError("cable_length_limits: need 0 <= min < max (m)")
-        _require_unique([p.name for p in self.pulleys], "pulleys")
-        return self
+            raise ValueError("f_min must be below f_max ([f_min, f_max] in N)")
+        return limits
+
+    @field_validator("suspension_force")
+    @classmethod
+    def _force_range(cls, force):
+        if isinstance(force, tuple) and force[0] > force[1]:
+            raise ValueError("range is reversed, write [f_z_min, f_z_max]")
+        return force
+
+    @field_validator("cable_length_limits")
+    @classmethod
+    def _length_range(cls, limits):
+        if limits is not None and not 0 <= limits[0] < limits[1]:
+            raise ValueError("need 0 <= min < max (m)")
+        return limits
+
+    @field_validator("pulleys")
+    @classmethod
+    def _unique_pulleys(cls, pulleys):
+        _require_unique([p.name for p in pulleys], "pulleys")
+        return pulleys
 
     @property
     def pulley_positions(self) -> np.ndarray:
