@@ -12,6 +12,7 @@ from mss.files import write_text_atomic
 from .errors import RunDirError
 from .experiment import load_experiment
 from .journal import Journal
+from .recording import RECORDING_NAME, Recorder
 from .run import Run, RunSettings, best_candidate, run_meta
 from .run_outputs import write_best, write_candidates_csv
 
@@ -51,20 +52,23 @@ def read_run_info(run_dir: Path) -> dict:
         raise RunDirError(f"{path}: corrupted ({error}); the journal study.db may still be intact") from None
 
 
-def optimise(experiment_path: Path, run_dir: Path, overrides: dict, resume: bool, console: Console) -> int:
+def optimise(experiment_path: Path, run_dir: Path, overrides: dict, resume: bool, console: Console, record: bool = True) -> int:
     experiment, scene = load_experiment(experiment_path)
     settings = RunSettings(**(experiment.optimiser.model_dump() | overrides))
-    prepare_run_dir(run_dir, resume)
     run = Run(experiment, scene, None, settings)
+    prepare_run_dir(run_dir, resume)
     journal = Journal.in_run_dir(run_dir, run_meta(experiment, settings, run.space, run.optimiser))
     run.journal = journal
     write_run_info(run_dir, experiment_path, experiment, settings)
+    recorder = Recorder(run_dir / RECORDING_NAME, scene, run.space, experiment, name=run_dir.name) if record else None
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     try:
         with Progress(*columns, console=console) as bars:
             task = bars.add_task("best -", total=settings.budget)
 
             def on_finish(candidate, best):
+                if recorder is not None:
+                    recorder.on_finish(candidate, best)
                 if candidate.evaluated:
                     bars.advance(task)
                 volume = f"{best.volumes['feasible_m3']:.3f} m^3 (#{best.id})" if best else "-"
@@ -76,6 +80,9 @@ def optimise(experiment_path: Path, run_dir: Path, overrides: dict, resume: bool
         write_candidates_csv(run_dir / "candidates.csv", journal.candidates(), run.space.names)
         console.print(f"interrupted; the journal is intact. Resume with: mss-layout optimise {experiment_path} --out {run_dir} --resume")
         return 130
+    finally:
+        if recorder is not None:
+            recorder.close()
     write_candidates_csv(run_dir / "candidates.csv", candidates, run.space.names)
     best = best_candidate(candidates)
     if best is None:

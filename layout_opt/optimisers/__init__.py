@@ -3,8 +3,9 @@
 from .base import Optimiser, Told, generation_seed
 from .cma_es import CmaEs
 from .exhaustive import Exhaustive
+from .refine import Refine
 
-OPTIMISERS = {"cmaes": CmaEs, "exhaustive": Exhaustive}
+OPTIMISERS = {"cmaes": CmaEs, "exhaustive": Exhaustive, "refine": Refine}
 
 
 def make_optimiser(method: str, space, seed: int, budget: int) -> Optimiser:

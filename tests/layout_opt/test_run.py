@@ -117,3 +117,20 @@ def test_run_dir_rules(tmp_path, experiment_file, capsys):
     (foreign / "notes.txt").write_text("mine")
     assert main(["optimise", str(experiment_file), "--out", str(foreign), "--resume"]) == 2
     assert "not a run folder" in capsys.readouterr().err
+
+
+def test_refine_moves_pulleys_within_bounds_and_improves_on_the_baseline(tmp_path):
+    data = copy.deepcopy(SMALL_EXPERIMENT)
+    data["search"] = {"pulleys": {"p1": {"x": [-0.9, -0.3], "z": [3.2, 3.9]}, "p3": {"x": [5.8, 6.4], "z": [3.2, 3.9]}}}
+    candidates = run_in(tmp_path / "run", write_experiment(tmp_path, data), method="refine", budget=5)
+    assert [c.generation for c in candidates] == [0, 1, 1, 1, 1]
+    values = np.array([c.values for c in candidates[1:]])
+    assert ((values >= [-0.9, 3.2, 5.8, 3.2]) & (values <= [-0.3, 3.9, 6.4, 3.9])).all()
+    assert len({tuple(v) for v in values}) == 4  # the trust radii give distinct proposals
+    assert best_candidate(candidates).volumes["feasible_m3"] > candidates[0].volumes["feasible_m3"]
+
+
+def test_refine_without_pulley_axes_is_refused(tmp_path, experiment_file, capsys):
+    assert main(["optimise", str(experiment_file), "--out", str(tmp_path / "r"), "--method", "refine"]) == 2
+    assert "refine moves pulleys only" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()

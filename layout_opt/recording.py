@@ -1,0 +1,421 @@
+"""The review recording of a run, or of one scene: an .rrd file for the rerun viewer.
+
+One rerun recording, written to a file (no viewer needed), with a default blueprint (the lab
+in 3D beside the time-series plots). Everything 3D is in the lab frame: metres, right-handed,
+z up. Entity tree:
+
+    lab                        ViewCoordinates RIGHT_HAND_Z_UP                         static
+    lab/workspace              Boxes3D: the grid box of D positions                    static
+    lab/obstacles/<name>       Mesh3D; a fixed obstacle in the lab frame (static), a movable one
+                               in its body frame (static) under a Transform3D per candidate
+    lab/pulley_bounds/<name>   Boxes3D: the search bounds of a movable pulley          static
+    lab/pulleys                Points3D, labelled                                    per candidate
+    lab/cables                 LineStrips3D: every cable to a few feasible D positions
+    lab/platform               Points3D: those D positions
+    lab/maps/collision         Mesh3D of W_c, coloured by the obstacle that blocks
+    lab/maps/force             Mesh3D of W_f, coloured by the tension bound that binds
+    lab/feasible_points        Points3D: feasible D positions (every other grid layer in z)
+    lab/required_points        Points3D: the experiment's required_feasible points
+    volumes/<key>              Scalars [m^3]: feasible_m3, best_m3, collision_infeasible_m3,
+                               force_infeasible_m3
+    parameters/<axis>          Scalars: each design parameter (m or rad), `<name>.<axis>`
+    candidate                  TextDocument (markdown): parameters and constraint status
+    legend                     TextDocument: what the colours mean                     static
+
+Time: the sequence timeline `candidate` (the candidate id; `evaluate --rrd` records id 0).
+A rejected candidate (never evaluated) gets its text entry and parameter scalars only; an
+evaluated one gets everything above. Its volumes are computed here, from a fresh evaluation
+of the layout by an `mss.evaluate.Evaluator` (which reuses what did not change), the same
+way the run's objective computes them, so they equal the journal's.
+"""
+
+import hashlib
+import os
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+import trimesh
+from scipy.ndimage import distance_transform_edt
+
+from mss.evaluate import Evaluator, FeasibilityMaps, check_points
+from mss.maps import map_mesh
+from mss.scene import Scene
+
+from .journal import Candidate
+from .objective import region_mask, required_points
+
+APPLICATION_ID = "mss-layout"
+TIMELINE = "candidate"
+RECORDING_NAME = "recording.rrd"
+
+MAX_DISPLAY_FACES = 30_000  # per map mesh; beyond this it is decimated for display (finer grids)
+FEASIBLE_POINT_Z_STRIDE = 2  # feasible points of every other grid layer in z
+CABLE_TARGETS = ((0.5, 0.5), (0.25, 0.25), (0.75, 0.25), (0.75, 0.75), (0.25, 0.75))  # xy fractions of the box
+CABLE_TARGET_HEIGHT = 0.5  # fraction of the box height
+PULLEY_BOUND_THICKNESS = 0.05  # m: a pulley box along an axis that does not move
+
+# tab10, so the floor plan (matplotlib) and the recording agree on an obstacle's colour
+OBSTACLE_COLOURS = (
+    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+    (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
+)
+CABLE_COLOURS = ((230, 25, 75), (60, 180, 75), (0, 130, 200), (245, 130, 48), (145, 30, 180), (70, 240, 240))
+SLACK_COLOUR = (60, 110, 230)  # f_min binds: a cable would go slack
+OVERLOAD_COLOUR = (220, 40, 40)  # f_max binds: a cable would be overloaded
+NO_DISTRIBUTION_COLOUR = (120, 120, 120)  # no tension distribution at all
+FEASIBLE_COLOUR = (40, 170, 80)
+MAP_ALPHA = 150
+
+
+def obstacle_colour(index: int) -> tuple[int, int, int]:
+    """RGB (0-255) of the obstacle at `index` in scene order."""
+    return OBSTACLE_COLOURS[index % len(OBSTACLE_COLOURS)]
+
+
+def display_mesh(mesh: trimesh.Trimesh, max_faces: int = MAX_DISPLAY_FACES) -> trimesh.Trimesh:
+    """`mesh` with at most `max_faces` faces, by vertex clustering (for display only, not closed)."""
+    if len(mesh.faces) <= max_faces:
+        return mesh
+    vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    cell = 2.0 * float(mesh.edges_unique_length.mean())
+    while True:
+        keys = np.floor(vertices / cell).astype(np.int64)
+        _, cluster, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+        cluster = cluster.ravel()
+        merged = np.zeros((len(counts), 3))
+        np.add.at(merged, cluster, vertices)
+        merged /= counts[:, None]
+        new_faces = cluster[faces]
+        keep = (new_faces[:, 0] != new_faces[:, 1]) & (new_faces[:, 1] != new_faces[:, 2]) & (new_faces[:, 0] != new_faces[:, 2])
+        new_faces = new_faces[keep]
+        _, first = np.unique(np.sort(new_faces, axis=1), axis=0, return_index=True)
+        new_faces = new_faces[np.sort(first)]
+        if len(new_faces) <= max_faces:
+            return trimesh.Trimesh(merged, new_faces, process=False)
+        cell *= 1.5
+
+
+def nearest_in_mask(maps: FeasibilityMaps, mask: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """Flat grid index (V,) of the grid point in `mask` nearest to each vertex of its map mesh."""
+    grid = maps.grid
+    inside = np.asarray(mask, bool).reshape(grid.shape)
+    indices = distance_transform_edt(~inside, sampling=grid.spacing, return_distances=False, return_indices=True)
+    ijk = np.rint((np.asarray(vertices) - grid.box_min) / grid.spacing).astype(np.int64)
+    ijk = np.clip(ijk, 0, np.array(grid.shape) - 1)
+    nearest = indices[:, ijk[:, 0], ijk[:, 1], ijk[:, 2]]
+    return np.ravel_multi_index(tuple(nearest), grid.shape)
+
+
+def collision_colours(maps: FeasibilityMaps, vertices: np.ndarray) -> np.ndarray:
+    """RGBA (V, 4) of collision-map vertices: the colour of the obstacle blocking the nearest point."""
+    mask = ~maps.collision_free
+    palette = np.array([obstacle_colour(j) for j in range(max(len(maps.obstacle_names), 1))] + [NO_DISTRIBUTION_COLOUR], np.uint8)
+    blocking = maps.collision.blocking_obstacle[nearest_in_mask(maps, mask, vertices)]
+    return _with_alpha(palette[np.where(blocking >= 0, blocking, len(palette) - 1)])
+
+
+def force_colours(maps: FeasibilityMaps, vertices: np.ndarray) -> np.ndarray:
+    """RGBA (V, 4) of force-map vertices: blue where f_min binds, red where f_max does, grey where
+    no distribution exists (at the nearest force-infeasible grid point)."""
+    mask = ~maps.force_feasible
+    bound = maps.tension.limiting_bound[nearest_in_mask(maps, mask, vertices)]
+    palette = np.array([SLACK_COLOUR, OVERLOAD_COLOUR, NO_DISTRIBUTION_COLOUR], np.uint8)
+    return _with_alpha(palette[np.where(bound >= 0, bound, 2)])
+
+
+def _with_alpha(rgb: np.ndarray) -> np.ndarray:
+    return np.concatenate([rgb, np.full((len(rgb), 1), MAP_ALPHA, np.uint8)], axis=1)
+
+
+def cable_targets(maps: FeasibilityMaps) -> np.ndarray:
+    """(K, 3), K <= 5: the feasible grid points nearest to fixed spots spread over the workspace."""
+    feasible = maps.points[maps.feasible]
+    if not len(feasible):
+        return np.zeros((0, 3))
+    low, high = maps.grid.box_min, maps.grid.box_max
+    spots = np.array([[fx, fy, CABLE_TARGET_HEIGHT] for fx, fy in CABLE_TARGETS]) * (high - low) + low
+    distances = np.linalg.norm(feasible[None, :, :] - spots[:, None, :], axis=2)
+    chosen = np.unique(distances.argmin(axis=1))
+    return feasible[chosen]
+
+
+def _mesh3d(mesh: trimesh.Trimesh, colours=None, albedo=None) -> rr.Mesh3D:
+    return rr.Mesh3D(
+        vertex_positions=np.asarray(mesh.vertices, np.float32),
+        triangle_indices=np.asarray(mesh.faces, np.uint32),
+        vertex_normals=np.asarray(mesh.vertex_normals, np.float32),
+        vertex_colors=colours,
+        albedo_factor=albedo,
+    )
+
+
+def _format_value(axis_name: str, value: float) -> str:
+    if axis_name.rsplit(".", 1)[-1] in ("roll", "pitch", "yaw"):
+        return f"{value:.4f} rad ({np.degrees(value):.1f} deg)"
+    return f"{value:.4f} m"
+
+
+class Recorder:
+    """Writes one recording: static parts at start, then `record(...)` per candidate.
+
+    `path`: the .rrd file; written through a temporary sibling and renamed on `close`, so the
+    file at `path` is always a whole recording. `space` (a `DesignSpace`) and `experiment`
+    are given for a run; without them every obstacle is fixed and there are no parameters.
+    """
+
+    def __init__(self, path, scene: Scene, space=None, experiment=None, name: str | None = None):
+        self.path = Path(path)
+        self.scene, self.space, self.experiment = scene, space, experiment
+        self.evaluator = Evaluator()
+        self.movable = list(space.movable_obstacles) if space is not None else []
+        self._partial = self.path.with_name(f".{self.path.name}.partial-{os.getpid()}")
+        self._volumes: dict[int, float | None] = {}  # finished id -> feasible volume (status ok) or None
+        self._next_best = 0  # the first id whose best-so-far is not yet logged
+        self._best: float | None = None
+        self._shown: dict[str, dict[int, bytes]] = {}  # entity -> {id logged at: digest of what it shows}
+        self._recorded: set[int] = set()
+        self.rec = rr.RecordingStream(APPLICATION_ID)
+        self.rec.set_log_time_enabled(False)
+        self.rec.set_log_tick_enabled(False)
+        self.rec.save(self._partial, default_blueprint=self.blueprint())
+        self.rec.send_recording_name(name or scene.name)
+        self._log_static()
+
+    # --- the parts logged once ---------------------------------------------------------------
+
+    def blueprint(self) -> rrb.Blueprint:
+        texts = rrb.Tabs(rrb.TextDocumentView(origin="candidate", name="candidate"), rrb.TextDocumentView(origin="legend", name="legend"))
+        plots = [rrb.TimeSeriesView(origin="volumes", name="volumes [m^3]")]
+        if self.space is not None:
+            plots.append(rrb.TimeSeriesView(origin="parameters", name="parameters [m, rad]"))
+        return rrb.Blueprint(
+            rrb.Horizontal(rrb.Spatial3DView(origin="lab", name="lab"), rrb.Vertical(*plots, texts), column_shares=[3, 2]),
+            rrb.TimePanel(timeline=TIMELINE),
+            collapse_panels=False,
+        )
+
+    def _log_static(self) -> None:
+        log = self.rec.log
+        log("lab", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        ws = self.scene.workspace
+        log("lab/workspace", rr.Boxes3D(mins=[ws.min], sizes=[np.subtract(ws.max, ws.min)], colors=[(90, 90, 90)],
+                                        fill_mode="majorwireframe", radii=0.008, labels=["workspace"], show_labels=False), static=True)
+        for index, obstacle in enumerate(self.scene.obstacles):
+            colour = obstacle_colour(index)
+            if obstacle.name in self.movable:
+                log(f"lab/obstacles/{obstacle.name}", _mesh3d(obstacle.local_mesh(), albedo=colour), static=True)
+            else:
+                log(f"lab/obstacles/{obstacle.name}", _mesh3d(obstacle.world_mesh(), albedo=colour), static=True)
+        for name, (low, high) in self._pulley_bounds().items():
+            log(f"lab/pulley_bounds/{name}", rr.Boxes3D(mins=[low], sizes=[high - low], colors=[(200, 150, 0)],
+                                                        fill_mode="majorwireframe", radii=0.01, labels=[f"{name} bounds"]), static=True)
+        volume_series = {"feasible_m3": FEASIBLE_COLOUR, "best_m3": (0, 0, 0), "collision_infeasible_m3": (255, 127, 14),
+                         "force_infeasible_m3": OVERLOAD_COLOUR}
+        for key, colour in volume_series.items():
+            log(f"volumes/{key}", rr.SeriesLines(colors=[colour], names=[key]), static=True)
+        log("volumes/feasible_m3", rr.SeriesPoints(colors=[FEASIBLE_COLOUR], names=["feasible_m3"], marker_sizes=[3.0]), static=True)
+        for index, name in enumerate(self.space.names if self.space is not None else []):
+            log(f"parameters/{name}", rr.SeriesLines(colors=[OBSTACLE_COLOURS[index % 10]], names=[name]), static=True)
+        log("legend", rr.TextDocument(self._legend(), media_type=rr.MediaType.MARKDOWN), static=True)
+
+    def _pulley_bounds(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Pulley name -> (min, max) [m] of the box it may move in (movable pulleys only)."""
+        if self.space is None:
+            return {}
+        bounds = {}
+        positions = {p.name: np.array(p.position, float) for p in self.scene.mss.pulleys}
+        for group, target, axis, value in self.space.fixed:
+            if group == "pulleys":
+                positions[target]["xyz".index(axis)] = value
+        for axis in self.space.axes:
+            if axis.group != "pulleys":
+                continue
+            low, high = bounds.get(axis.target, (positions[axis.target] - PULLEY_BOUND_THICKNESS / 2, positions[axis.target] + PULLEY_BOUND_THICKNESS / 2))
+            k = "xyz".index(axis.axis)
+            low[k], high[k] = axis.low, axis.high
+            bounds[axis.target] = (low, high)
+        return bounds
+
+    def _legend(self) -> str:
+        lines = ["## Colours", "", "**Collision map** (W_c, where a cable or the platform touches an obstacle), by the obstacle that blocks:", ""]
+        for index, obstacle in enumerate(self.scene.obstacles):
+            lines.append(f"- {obstacle.name}: rgb{obstacle_colour(index)}" + (" (movable)" if obstacle.name in self.movable else ""))
+        lines += [
+            "", "**Force map** (W_f, where no cable tension distribution holds the suspension force), by the bound that binds:", "",
+            f"- blue rgb{SLACK_COLOUR}: f_min (a cable would go slack)",
+            f"- red rgb{OVERLOAD_COLOUR}: f_max (a cable would be overloaded)",
+            f"- grey rgb{NO_DISTRIBUTION_COLOUR}: no distribution at all",
+            "", f"**Feasible points**: green, every {FEASIBLE_POINT_Z_STRIDE}nd grid layer in z. "
+            "**Cables**: the cables to up to five feasible D positions spread over the workspace.",
+            "", "Time: the `candidate` timeline is the candidate id. A rejected candidate was never evaluated: "
+            "it has its text and parameters only, and the 3D view still shows the last evaluated candidate.",
+        ]
+        return "\n".join(lines)
+
+    # --- one candidate -------------------------------------------------------------------------
+
+    def on_finish(self, candidate: Candidate, best=None) -> None:
+        """The `Run.on_finish` callback: record `candidate` (its layout rebuilt from the design space)."""
+        layout = None
+        if candidate.evaluated:
+            layout = self.space.layout(candidate.values, baseline=candidate.id == 0)
+        self.record(candidate.id, candidate.values, candidate.status, layout, generation=candidate.generation,
+                    violation=candidate.violation, has_volumes="feasible_m3" in candidate.volumes)
+
+    def record(self, candidate_id: int, values, status: str, layout: Scene | None, maps: FeasibilityMaps | None = None,
+               generation: int | None = None, violation: float = 0.0, has_volumes: bool = True) -> dict | None:
+        """Log candidate `candidate_id`. `layout` None: not evaluated (rejected). Returns its volumes [m^3].
+
+        `maps`: its feasibility maps if already computed (else evaluated here). `has_volumes`:
+        the objective gave it a volume (false for a candidate whose required points fail).
+        """
+        rec = self.rec
+        rec.set_time(TIMELINE, sequence=int(candidate_id))
+        names = self.space.names if self.space is not None else []
+        for name, value in zip(names, values):
+            rec.log(f"parameters/{name}", rr.Scalars(float(value)))
+        volumes = None
+        if layout is not None:
+            maps = maps if maps is not None else self.evaluator.evaluate(layout)
+            volumes = self._log_layout(int(candidate_id), layout, maps, status)
+            if has_volumes:
+                for key, value in volumes.items():
+                    rec.log(f"volumes/{key}", rr.Scalars(value))
+            else:
+                volumes = None
+        text = self._text(candidate_id, generation, names, values, status, violation, volumes, layout is not None)
+        rec.log("candidate", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN))
+        self._log_best(int(candidate_id), volumes["feasible_m3"] if volumes is not None and status == "ok" else None)
+        self._recorded.add(int(candidate_id))
+        return volumes
+
+    def _log_best(self, candidate_id: int, volume: float | None) -> None:
+        """Best feasible volume over ids <= k, logged at k once every id up to k has finished."""
+        self._volumes[candidate_id] = volume
+        while self._next_best in self._volumes:
+            value = self._volumes.pop(self._next_best)
+            if value is not None and (self._best is None or value > self._best):
+                self._best = value
+            if self._best is not None:
+                self.rec.set_time(TIMELINE, sequence=self._next_best)
+                self.rec.log("volumes/best_m3", rr.Scalars(self._best))
+            self._next_best += 1
+
+    def _log_layout(self, candidate_id: int, layout: Scene, maps: FeasibilityMaps, status: str) -> dict:
+        log = self.rec.log
+        for name in self.movable:
+            transform = layout.obstacle(name).transform
+            log(f"lab/obstacles/{name}", rr.Transform3D(translation=transform[:3, 3], mat3x3=transform[:3, :3]))
+        pulleys = layout.mss.pulley_positions
+        names = [p.name for p in layout.mss.pulleys]
+        log("lab/pulleys", rr.Points3D(pulleys, radii=0.06, colors=[CABLE_COLOURS[i % len(CABLE_COLOURS)] for i in range(len(pulleys))],
+                                       labels=names, show_labels=True))
+        targets = cable_targets(maps)
+        strips = [np.array([d, p]) for d in targets for p in pulleys]
+        colours = [CABLE_COLOURS[i % len(CABLE_COLOURS)] for _ in targets for i in range(len(pulleys))]
+        log("lab/cables", rr.LineStrips3D(strips, radii=max(layout.mss.cable_radius, 0.005), colors=colours))
+        log("lab/platform", rr.Points3D(targets, radii=max(layout.mss.platform_radius, 0.02), colors=[(20, 20, 20)]))
+        self._log_maps(candidate_id, maps)
+        if self.experiment is not None and self.experiment.constraints.required_feasible:
+            self._log_required(layout, status)
+        region = self.experiment.objective.region if self.experiment is not None else None
+        return {
+            "feasible_m3": maps.grid.volume(maps.feasible & region_mask(maps.points, region)),
+            "collision_infeasible_m3": maps.volumes["collision_infeasible"],
+            "force_infeasible_m3": maps.volumes["force_infeasible"],
+        }
+
+    def _changed(self, entity: str, candidate_id: int, *arrays) -> bool:
+        """Whether `entity` must be logged at `candidate_id` to show `arrays`.
+
+        Not if the viewer's latest-at value there (the entry at the greatest earlier id) already
+        shows them and no id in between is still to come (candidates may finish out of order).
+        """
+        digest = hashlib.blake2b(digest_size=16)
+        for array in arrays:
+            digest.update(np.ascontiguousarray(array).tobytes())
+        key = digest.digest()
+        history = self._shown.setdefault(entity, {})
+        earlier = [i for i in history if i < candidate_id]
+        if earlier:
+            latest = max(earlier)
+            if history[latest] == key and all(i in self._recorded for i in range(latest + 1, candidate_id)):
+                return False
+        history[candidate_id] = key
+        return True
+
+    def _log_maps(self, candidate_id: int, maps: FeasibilityMaps) -> None:
+        """The collision and force maps and the feasible points, each only when it changed
+        (the viewer shows the latest one logged at or before a candidate)."""
+        log = self.rec.log
+        collision, force = ~maps.collision_free, ~maps.force_feasible
+        parts = (
+            ("lab/maps/collision", collision, maps.collision.blocking_obstacle[collision], collision_colours),
+            ("lab/maps/force", force, maps.tension.limiting_bound[force], force_colours),
+        )
+        for entity, mask, attribution, colouring in parts:
+            if not self._changed(entity, candidate_id, mask, attribution):
+                continue
+            mesh = display_mesh(map_mesh(maps.grid, mask))
+            log(entity, _mesh3d(mesh, colouring(maps, mesh.vertices)) if len(mesh.faces) else rr.Clear(recursive=False))
+        if self._changed("lab/feasible_points", candidate_id, maps.feasible):
+            layers = np.arange(maps.grid.shape[2]) % FEASIBLE_POINT_Z_STRIDE == 0
+            shown = maps.feasible & np.tile(layers, maps.grid.shape[0] * maps.grid.shape[1])
+            log("lab/feasible_points", rr.Points3D(maps.points[shown].astype(np.float32), radii=0.02, colors=[FEASIBLE_COLOUR]))
+
+    def _log_required(self, layout: Scene, status: str) -> None:
+        """The required points: all feasible if the candidate passed them, else checked here."""
+        required = required_points(layout, self.experiment.constraints.required_feasible)
+        ok = check_points(layout, required).feasible if status == "infeasible:required_feasible" else np.ones(len(required), bool)
+        self.rec.log("lab/required_points", rr.Points3D(
+            required, radii=0.08, colors=[FEASIBLE_COLOUR if f else OVERLOAD_COLOUR for f in ok],
+            labels=["required: feasible" if f else "required: NOT feasible" for f in ok]))
+
+    def _text(self, candidate_id, generation, names, values, status, violation, volumes, evaluated) -> str:
+        title = f"## Candidate {candidate_id}" + (f" (generation {generation})" if generation is not None else "") + f": {status}"
+        lines = [title, ""]
+        if status.startswith("rejected:"):
+            lines.append(f"Rejected before evaluation: breaks the `{status.split(':', 1)[1]}` constraint by {violation:.3f} m. "
+                         "The 3D view still shows the last evaluated candidate.")
+        elif status.startswith("infeasible:"):
+            what = status.split(":", 1)[1]
+            detail = f"{violation:.0f} required point(s) not feasible" if what == "required_feasible" else f"breaks `{what}` by {violation:.3f} m"
+            lines.append(f"Evaluated, but does not count as a solution: {detail}.")
+        if names:
+            lines += ["", "| parameter | value | bounds |", "| --- | --- | --- |"]
+            for axis, value in zip(self.space.axes, values):
+                lines.append(f"| {axis.name} | {_format_value(axis.name, float(value))} | [{axis.low:g}, {axis.high:g}] |")
+        if volumes is not None:
+            box = float(np.prod(np.subtract(self.scene.workspace.max, self.scene.workspace.min)))
+            lines += ["", "| volume | m^3 | share of the workspace |", "| --- | --- | --- |"]
+            for key, value in volumes.items():
+                lines.append(f"| {key.removesuffix('_m3').replace('_', ' ')} | {value:.3f} | {value / box:.1%} |")
+        elif evaluated:
+            lines += ["", "The maps shown are this layout's; it has no volume in the journal."]
+        return "\n".join(lines) + "\n"
+
+    # --- the end ---------------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Finish the file and move it into place."""
+        if self.rec is None:
+            return
+        self.rec.flush()
+        self.rec.disconnect()
+        self.rec = None
+        os.replace(self._partial, self.path)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def record_scene(path, scene: Scene, maps: FeasibilityMaps | None = None) -> dict:
+    """Record one scene (`evaluate --rrd`) as candidate 0; return its volumes [m^3]."""
+    with Recorder(path, scene) as recorder:
+        return recorder.record(0, [], "ok", scene, maps)
