@@ -63,11 +63,16 @@ def best_candidate(candidates: list[Candidate]) -> Candidate | None:
 class Run:
     """Drives one run over a journal; `on_finish(candidate, best)` reports progress."""
 
-    def __init__(self, experiment, scene, journal: Journal | None, settings: RunSettings, on_finish=None, optimiser=None):
-        self.experiment, self.settings, self.journal = experiment, settings, journal
+    def __init__(self, experiment, scene, settings: RunSettings, on_finish=None):
+        self.experiment, self.settings, self.journal = experiment, settings, None
         self.space = DesignSpace.from_experiment(experiment, scene)
-        self.optimiser = optimiser or make_optimiser(settings.method, self.space, settings.seed, settings.budget)
+        self.optimiser = make_optimiser(settings.method, self.space, settings.seed, settings.budget)
         self.on_finish = on_finish or (lambda candidate, best: None)
+
+    def open_journal(self, run_dir: Path) -> Journal:
+        """Create or reopen the journal in `run_dir` (which exists); refuse a foreign one."""
+        self.journal = Journal.in_run_dir(run_dir, run_meta(self.experiment, self.settings, self.space, self.optimiser))
+        return self.journal
 
     def _proposals(self, generation: int, candidates: list[Candidate]) -> list[np.ndarray]:
         if generation == 0:
@@ -134,4 +139,12 @@ class Run:
         return assessment.status, assessment.violation
 
 
-__all__ = ["Run", "RunSettings", "run_meta", "best_candidate"]
+def run_to_end(experiment, scene, run_dir: Path, settings: RunSettings, on_finish=None) -> list[Candidate]:
+    """Run (or resume) the search of `experiment` in `run_dir`; return every candidate."""
+    run = Run(experiment, scene, settings, on_finish)
+    Path(run_dir).mkdir(parents=True, exist_ok=True)
+    run.open_journal(run_dir)
+    return run.execute()
+
+
+__all__ = ["Run", "RunSettings", "run_meta", "best_candidate", "run_to_end"]

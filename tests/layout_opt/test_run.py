@@ -8,8 +8,7 @@ import pytest
 
 from layout_opt.cli import main
 from layout_opt.experiment import load_experiment
-from layout_opt.journal import Journal
-from layout_opt.run import Run, RunSettings, best_candidate, run_meta
+from layout_opt.run import RunSettings, best_candidate, run_to_end
 from mss.evaluate import evaluate
 from mss.scene import load_scene
 from tests.layout_opt.conftest import SMALL_EXPERIMENT, write_experiment
@@ -17,11 +16,7 @@ from tests.layout_opt.conftest import SMALL_EXPERIMENT, write_experiment
 
 def run_in(run_dir, experiment_file, method="cmaes", budget=12, seed=3, workers=1, on_finish=None):
     experiment, scene = load_experiment(experiment_file)
-    settings = RunSettings(method, budget, seed, workers)
-    run = Run(experiment, scene, None, settings, on_finish=on_finish)
-    run_dir.mkdir(exist_ok=True)
-    run.journal = Journal.in_run_dir(run_dir, run_meta(experiment, settings, run.space, run.optimiser))
-    return run.execute()
+    return run_to_end(experiment, scene, run_dir, RunSettings(method, budget, seed, workers), on_finish)
 
 
 def outcome(candidates):
