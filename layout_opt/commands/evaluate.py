@@ -14,6 +14,7 @@ def register(sub):
     p.add_argument("--out", type=Path, required=True, help="output folder (created after validation)")
     p.add_argument("--method", choices=("fast", "reference"), default="fast", help="fast (default) or the per-point reference")
     p.add_argument("--inflate", type=float, default=0.0, metavar="M", help="grow the STL maps by M metres (default 0)")
+    p.add_argument("--rrd", type=Path, metavar="FILE", help="also record the scene for the rerun viewer (open with: rerun FILE)")
     p.set_defaults(run=run)
 
 
@@ -26,6 +27,8 @@ def run(args, console: Console) -> int:
 
     if not (args.inflate >= 0):
         raise UsageError(f"--inflate: must be a length >= 0 in metres, got {args.inflate}")
+    if args.rrd is not None and (args.rrd.is_dir() or args.rrd.suffix != ".rrd"):
+        raise UsageError(f"--rrd: '{args.rrd}' must be a file path ending in .rrd (not a folder)")
     scene = load_scene(args.scene)
     _prepare_folder(args.out)
     with stage_progress(console, enabled=args.method == "reference") as progress:
@@ -33,6 +36,12 @@ def run(args, console: Console) -> int:
     data = summary(maps, scene.name, args.scene, args.method)
     timings = write_evaluation(args.out, maps, data, args.inflate, scene.mss.coupling_offset)
     _print_volumes(console, data, timings, args.out)
+    if args.rrd is not None:
+        from ..recording import record_scene
+
+        args.rrd.parent.mkdir(parents=True, exist_ok=True)
+        record_scene(args.rrd, scene, maps)
+        console.print(f"wrote {args.rrd} (open with: rerun {args.rrd})")
     return 0
 
 

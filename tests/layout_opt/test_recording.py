@@ -1,0 +1,161 @@
+"""The rerun recording, read back from the file: entities, the candidate timeline, the volumes."""
+
+import copy
+from collections import defaultdict
+
+import numpy as np
+import pytest
+import trimesh
+from rerun.chunk import RrdReader
+
+from layout_opt.cli import main
+from layout_opt.design_space import DesignSpace
+from layout_opt.experiment import load_experiment
+from layout_opt.export import open_run
+from layout_opt.recording import Recorder, display_mesh
+from mss.evaluate import evaluate
+from mss.scene import load_scene
+from tests.layout_opt.conftest import write_experiment
+
+EXPERIMENT = {
+    "scene": "scene.yaml",
+    "search": {
+        "obstacles": {"block": {"x": [0.0, 5.5], "y": [1.0, 4.0], "yaw": [-1.5, 1.5]}},
+        "pulleys": {"p1": {"z": [3.3, 3.7]}},
+    },
+    "constraints": {"floor": {"min": [1.0, 0.0], "max": [5.5, 5.0]}, "clearance": 0.1},
+    "optimiser": {"method": "cmaes", "budget": 7, "seed": 0, "workers": 1},
+}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def rerun_home(tmp_path_factory):
+    """Keep rerun's config and analytics files out of the user's folders."""
+    home = tmp_path_factory.mktemp("rerun-home")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("XDG_CONFIG_HOME", str(home / "config"))
+        patch.setenv("XDG_DATA_HOME", str(home / "data"))
+        yield
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("recorded")
+    experiment = write_experiment(folder, copy.deepcopy(EXPERIMENT))
+    assert main(["optimise", str(experiment), "--out", str(folder / "run")]) == 0
+    return folder / "run"
+
+
+def read(path) -> dict:
+    """entity path -> list of (candidate or None if static, {component: value}) rows."""
+    rows = defaultdict(list)
+    for chunk in RrdReader(str(path)).stream().to_chunks():
+        batch = chunk.to_record_batch()
+        names = [n for n in batch.schema.names if ":" in n]
+        times = batch.column("candidate").to_pylist() if "candidate" in batch.schema.names else [None] * batch.num_rows
+        columns = {n: batch.column(n).to_pylist() for n in names}
+        for row, time in enumerate(times):
+            rows[chunk.entity_path].append((time, {n: columns[n][row] for n in names if columns[n][row] is not None}))
+    return rows
+
+
+def scalars(rows, entity) -> dict[int, float]:
+    return {time: values["Scalars:scalars"][0] for time, values in rows[entity] if "Scalars:scalars" in values}
+
+
+def test_recording_has_the_entities_and_the_candidate_timeline(run_dir):
+    path = run_dir / "recording.rrd"
+    rows = read(path)
+    static = {
+        "/lab", "/lab/workspace", "/lab/obstacles/block", "/lab/obstacles/table", "/lab/pulley_bounds/p1", "/legend",
+    }
+    per_candidate = {
+        "/lab/pulleys", "/lab/cables", "/lab/platform", "/lab/maps/collision", "/lab/maps/force", "/lab/feasible_points",
+        "/lab/obstacles/block", "/volumes/feasible_m3", "/volumes/best_m3", "/parameters/block.x", "/parameters/p1.z", "/candidate",
+    }
+    assert static | per_candidate <= set(rows)
+    for entity in static:
+        assert any(time is None for time, _ in rows[entity]), entity
+    for entity in per_candidate:
+        assert any(time is not None for time, _ in rows[entity]), entity
+    assert rows["/lab"][0][1]["ViewCoordinates:xyz"] is not None
+    assert "/lab/obstacles/table" not in {e for e, r in rows.items() if any(t is not None for t, _ in r)}, "a fixed obstacle is static"
+    reader = RrdReader(str(path))
+    assert reader.blueprints(), "the default blueprint is in the file"
+    chunks = list(reader.stream().to_chunks())
+    assert any("candidate" in chunk.timeline_names for chunk in chunks)
+    assert not any("log_time" in chunk.timeline_names for chunk in chunks)
+
+
+def test_logged_volumes_equal_the_journal(run_dir):
+    rows = read(run_dir / "recording.rrd")
+    candidates = open_run(run_dir).candidates
+    logged = scalars(rows, "/volumes/feasible_m3")
+    evaluated = [c for c in candidates if c.evaluated and "feasible_m3" in c.volumes]
+    rejected = [c for c in candidates if c.status.startswith("rejected:")]
+    assert len(evaluated) == 7 and rejected, "the test run should have both kinds"
+    for c in evaluated:
+        assert logged[c.id] == c.volumes["feasible_m3"]
+        assert scalars(rows, "/volumes/force_infeasible_m3")[c.id] == c.volumes["force_infeasible_m3"]
+    assert set(logged) == {c.id for c in evaluated}
+    texts = {time: values["TextDocument:text"][0] for time, values in rows["/candidate"]}
+    assert set(texts) == {c.id for c in candidates}
+    parameters = scalars(rows, "/parameters/block.x")
+    for c in rejected:
+        assert c.status in texts[c.id] and parameters[c.id] == c.values[0]
+        assert all(time != c.id for entity in ("/lab/cables", "/lab/pulleys", "/lab/maps/collision") for time, _ in rows[entity])
+    best, running = scalars(rows, "/volumes/best_m3"), None
+    for c in candidates:
+        if c.status == "ok":
+            running = max(running or 0.0, c.volumes["feasible_m3"])
+        assert best.get(c.id) == running
+
+
+def test_maps_are_coloured_by_cause_and_on_the_timeline(run_dir):
+    rows = read(run_dir / "recording.rrd")
+    maps = [(t, v) for t, v in rows["/lab/maps/collision"] if t is not None]
+    assert maps and maps[0][0] == 0
+    for _, values in maps:
+        positions, colours = values["Mesh3D:vertex_positions"], values["Mesh3D:vertex_colors"]
+        assert len(positions) == len(colours) and len(values["Mesh3D:triangle_indices"]) > 0
+    # the pulley p1 moves, so the force map changes with (almost) every candidate
+    assert len([t for t, _ in rows["/lab/maps/force"] if t is not None]) >= 2
+
+
+def test_no_record_writes_no_recording(tmp_path):
+    experiment = write_experiment(tmp_path, {**copy.deepcopy(EXPERIMENT), "optimiser": {"method": "cmaes", "budget": 2, "seed": 0, "workers": 1}})
+    assert main(["optimise", str(experiment), "--out", str(tmp_path / "run"), "--no-record"]) == 0
+    assert not (tmp_path / "run" / "recording.rrd").exists()
+    assert not any(p.name.endswith(".partial") or ".partial-" in p.name for p in (tmp_path / "run").iterdir())
+
+
+def test_evaluate_records_one_scene_as_candidate_zero(tmp_path, scene_file):
+    rrd = tmp_path / "review" / "scene.rrd"
+    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "out"), "--rrd", str(rrd)]) == 0
+    rows = read(rrd)
+    assert scalars(rows, "/volumes/feasible_m3") == {0: evaluate(load_scene(scene_file)).volumes["feasible"]}
+    assert {"/lab/maps/collision", "/lab/maps/force", "/lab/feasible_points", "/candidate"} <= set(rows)
+    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "out"), "--rrd", str(tmp_path)]) == 2
+
+
+def test_out_of_order_candidates_show_their_own_maps(tmp_path, rerun_home):
+    """Parallel workers finish out of order: an unchanged map is skipped only when that is safe."""
+    experiment, scene = load_experiment(write_experiment(tmp_path, copy.deepcopy(EXPERIMENT)))
+    space = DesignSpace.from_experiment(experiment, scene)
+    moved = space.layout([4.0, 1.5, 0.0, 3.5])
+    path = tmp_path / "order.rrd"
+    with Recorder(path, scene, space, experiment) as recorder:
+        recorder.record(0, space.baseline, "ok", scene)
+        recorder.record(2, space.baseline, "ok", scene)  # same maps as 0, but 1 is still to come
+        recorder.record(1, [4.0, 1.5, 0.0, 3.5], "ok", moved)
+        recorder.record(3, space.baseline, "ok", scene)  # same as 2, nothing in between: skipped
+    times = [t for t, _ in read(path)["/lab/maps/collision"] if t is not None]
+    assert sorted(times) == [0, 1, 2]
+
+
+def test_display_mesh_decimates_large_meshes_only():
+    sphere = trimesh.creation.icosphere(subdivisions=5)
+    assert display_mesh(sphere, max_faces=len(sphere.faces)) is sphere
+    small = display_mesh(sphere, max_faces=2000)
+    assert 0 < len(small.faces) <= 2000
+    np.testing.assert_allclose(np.linalg.norm(small.vertices, axis=1), 1.0, atol=0.05)
