@@ -208,7 +208,7 @@ def test_attribution_agrees_where_the_optimum_is_unique(scene):
 
 
 @settings(max_examples=40, deadline=None)
-@given(scenes(kinds=("general", "vertical_plane", "flat_triplet")),
+@given(scenes(kinds=("lab", "general", "vertical_plane", "flat_triplet")),
        st.floats(1.0, 800.0))
 def test_range_margin_is_the_smaller_end_and_bounds_the_interior(scene, width):
     directions, limits, (f_z, _) = scene
