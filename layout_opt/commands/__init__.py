@@ -3,6 +3,6 @@
 A command's `register` adds its parser and sets `run(args, console) -> exit status`.
 """
 
-from . import evaluate, optimise, urdf
+from . import evaluate, export, optimise, urdf
 
-COMMANDS = (evaluate, optimise, urdf)
+COMMANDS = (evaluate, optimise, export, urdf)

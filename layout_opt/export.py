@@ -1,0 +1,396 @@
+"""The export bundle for the lab team: one candidate of a run as files they can load.
+
+`open_run(run_dir)` reads a run folder (read-only): its experiment, scene, design space and
+journaled candidates, refusing a foreign or corrupted RUN_DIR in one line. `export_bundle`
+writes, for one evaluated candidate, into a folder:
+
+    scene.yaml            the layout as a full scene; its meshes copied to meshes/, referenced relatively
+    meshes/...            the mesh files the scene uses
+    mss.urdf              the MSS with the layout's pulleys (reversed-tree URDF)
+    <map>.stl, <map>_E.stl  collision_map, force_map, infeasible_map for D and for E
+    floorplan.png         top view: moves, pulleys, feasible workspace by usable height
+    report.md             volumes before and after, and each change in plain words
+    summary.json          the `evaluate` summary of the bundled scene.yaml
+    bundle.json           what the export wrote (so that a later export can replace it cleanly)
+
+Every file is written atomically. Exporting again into the same folder replaces the bundle:
+files a previous export wrote (as listed in its bundle.json) that the new one does not write
+are removed; nothing else in the folder is touched. A non-empty folder that holds no bundle is
+refused, as is everything else that is wrong, before the folder is created.
+"""
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import optuna
+
+from mss.evaluate import Evaluator, FeasibilityMaps, evaluate
+from mss.files import write_atomic, write_text_atomic
+from mss.maps import map_meshes, write_stl
+from mss.scene import Scene, load_scene, save_scene
+from mss.urdf import build_urdf
+
+from .design_space import DesignSpace
+from .errors import RunDirError, UsageError
+from .experiment import load_experiment
+from .floorplan import MOVE_TOLERANCE, floorplan_png
+from .journal import STUDY_NAME, Candidate, Journal
+from .objective import region_mask
+from .optimise import read_run_info
+from .outputs import json_bytes, summary
+from .run import Run, RunSettings, best_candidate, run_meta
+
+MANIFEST = "bundle.json"
+MESH_FOLDER = "meshes"
+MAP_STEMS = ("collision_map", "force_map", "infeasible_map")
+VOLUME_ROWS = (("feasible", "feasible"), ("collision_infeasible", "collision-infeasible (W_c)"), ("force_infeasible", "force-infeasible (W_f)"))
+
+
+@dataclass(frozen=True)
+class RunView:
+    """A run folder as read back: what made it and what its journal holds."""
+
+    run_dir: Path
+    experiment_path: Path
+    experiment: object  # layout_opt.experiment.Experiment
+    scene: Scene  # the baseline
+    space: DesignSpace
+    settings: RunSettings
+    candidates: list[Candidate]
+
+    def layout(self, candidate: Candidate) -> Scene:
+        return self.space.layout(candidate.values, baseline=candidate.id == 0)
+
+
+def _stored_meta(run_dir: Path) -> dict:
+    """The run's identity as its journal stores it; `RunDirError` if study.db is not a journal."""
+    url = f"sqlite:///{run_dir.resolve() / 'study.db'}"
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    try:
+        study = optuna.load_study(study_name=STUDY_NAME, storage=url)
+        meta = study.user_attrs.get("meta")
+    except Exception as error:  # sqlite / sqlalchemy / optuna errors: all mean "not a readable journal"
+        first_line = (str(error).splitlines() or [type(error).__name__])[0]
+        raise RunDirError(f"{run_dir}/study.db: not a readable run journal ({first_line[:160]})") from None
+    if not isinstance(meta, dict):
+        raise RunDirError(f"{run_dir}/study.db: the journal names no run (no meta); it was not written by mss-layout optimise")
+    return meta
+
+
+def open_run(run_dir) -> RunView:
+    """Read RUN_DIR (never writing to it); `RunDirError` in one line if it is not a usable run."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise RunDirError(f"RUN_DIR '{run_dir}' is not a folder; give the --out folder of an mss-layout optimise run")
+    info = read_run_info(run_dir)
+    try:
+        experiment_path = Path(info["experiment"])
+        settings = RunSettings(**info["settings"])
+    except (KeyError, TypeError) as error:
+        raise RunDirError(f"{run_dir}/run.json: corrupted (missing or bad key {error}); it was not written by mss-layout optimise") from None
+    if not experiment_path.is_file():
+        raise RunDirError(f"{run_dir}/run.json: the run's experiment {experiment_path} no longer exists; restore it to export this run")
+    experiment, scene = load_experiment(experiment_path)
+    run = Run(experiment, scene, settings)  # as optimise builds it: the same space and optimiser, so the same meta
+    space = run.space
+    meta = run_meta(experiment, settings, space, run.optimiser)
+    stored = _stored_meta(run_dir)
+    if stored != meta:
+        differing = ", ".join(sorted(k for k in set(stored) | set(meta) if stored.get(k) != meta.get(k)))
+        raise RunDirError(
+            f"{run_dir}: the experiment {experiment_path} or its scene changed since this run (differs in: {differing}); "
+            "export needs them as they were when the run was made"
+        )
+    candidates = Journal.in_run_dir(run_dir, meta).candidates()
+    return RunView(run_dir, experiment_path, experiment, scene, space, settings, candidates)
+
+
+def choose_candidate(view: RunView, candidate_id: int | None) -> Candidate:
+    """The candidate to export: `candidate_id`, or the run's best; refused unless evaluated and ok."""
+    best = best_candidate(view.candidates)
+    hint = f"the best is candidate {best.id}" if best is not None else "no candidate of this run met the constraints"
+    if candidate_id is None:
+        if best is None:
+            raise UsageError(f"{view.run_dir}: no candidate met the constraints, so there is no best to export; name one with --candidate")
+        return best
+    if not 0 <= candidate_id < len(view.candidates):
+        last = len(view.candidates) - 1
+        known = f"ids 0-{last}" if last >= 0 else "no candidates yet"
+        raise UsageError(f"--candidate {candidate_id}: no such candidate in {view.run_dir} ({known}; {hint})")
+    candidate = view.candidates[candidate_id]
+    status = candidate.status
+    if status == "pending":
+        raise UsageError(f"--candidate {candidate_id}: not evaluated yet (the run stopped before it); resume the run, or export another ({hint})")
+    if status.startswith("rejected:"):
+        raise UsageError(
+            f"--candidate {candidate_id}: rejected before evaluation (breaks the {status.split(':', 1)[1]} constraint by "
+            f"{candidate.violation:.3f} m), so it has no maps; export an evaluated candidate ({hint})"
+        )
+    if status != "ok":
+        what = status.split(":", 1)[1]
+        reason = "its required_feasible points are not feasible" if what == "required_feasible" else f"it breaks the {what} constraint"
+        extra = " (for the lab as it is, run `mss-layout evaluate` on the scene)" if candidate.id == 0 else ""
+        raise UsageError(f"--candidate {candidate_id}: evaluated but not a solution ({status}: {reason}); export a candidate with status ok ({hint}){extra}")
+    return candidate
+
+
+def check_out_folder(out: Path) -> list[str]:
+    """Refuse an unusable --out; return the files a previous export listed there (relative paths)."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out: '{out}' exists and is not a folder; choose another path")
+    if not out.is_dir() or not any(out.iterdir()):
+        return []
+    manifest = out / MANIFEST
+    if not manifest.is_file():
+        raise UsageError(f"--out: '{out}' is not empty and holds no export bundle ({MANIFEST}); choose a new or empty folder")
+    try:
+        files = json.loads(manifest.read_text())["files"]
+        if not all(isinstance(f, str) for f in files):
+            raise TypeError("files must be strings")
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as error:
+        raise UsageError(f"--out: {manifest}: corrupted ({error}); remove it, or choose a new folder") from None
+    return [f for f in files if _is_bundle_path(f)]
+
+
+def _is_bundle_path(relative: str) -> bool:
+    """A path a bundle may hold: relative, inside the folder, no parent steps."""
+    path = Path(relative)
+    return not path.is_absolute() and ".." not in path.parts and len(path.parts) in (1, 2) and (len(path.parts) == 1 or path.parts[0] == MESH_FOLDER)
+
+
+def _bundle_meshes(layout: Scene, out: Path) -> tuple[Scene, dict[str, Path]]:
+    """The layout with each mesh obstacle's file moved to out/meshes/, and {relative name: source}."""
+    names: dict[Path, str] = {}
+    sources: dict[str, Path] = {}
+    obstacles = []
+    for obstacle in layout.obstacles:
+        if obstacle.kind != "mesh":
+            obstacles.append(obstacle)
+            continue
+        source = Path(obstacle.mesh).resolve()
+        if source not in names:
+            name = f"{MESH_FOLDER}/{source.name}"
+            if name in sources:
+                name = f"{MESH_FOLDER}/{obstacle.name}{source.suffix}"
+            names[source] = name
+            sources[name] = source
+        obstacles.append(obstacle.model_copy(update={"mesh": (out / names[source]).resolve()}))
+    return layout.model_copy(update={"obstacles": obstacles}), sources
+
+
+@dataclass(frozen=True)
+class ExportResult:
+    out: Path
+    candidate: Candidate
+    files: list[str]  # relative paths written
+    before: dict  # volume key -> m^3, baseline
+    after: dict  # volume key -> m^3, bundled scene
+    reproduces_journal: bool
+    changes: list[str]
+
+
+def export_bundle(view: RunView, candidate: Candidate, out) -> ExportResult:
+    """Write the bundle of `candidate` (evaluated, status ok) into `out`; see the module docstring."""
+    out = Path(out)
+    previous = check_out_folder(out)
+    layout = view.layout(candidate)
+    bundled, mesh_sources = _bundle_meshes(layout, out)
+    stems = [*MAP_STEMS, *(f"{stem}_E" for stem in MAP_STEMS)]
+    files = ["scene.yaml", *mesh_sources, "mss.urdf", *(f"{stem}.stl" for stem in stems), "floorplan.png", "report.md", "summary.json", MANIFEST]
+
+    out.mkdir(parents=True, exist_ok=True)
+    _write_manifest(out, view, candidate, sorted(set(files) | set(previous)))  # a crash from here on leaves nothing unlisted
+    if mesh_sources:
+        (out / MESH_FOLDER).mkdir(exist_ok=True)
+    for name, source in mesh_sources.items():
+        write_atomic(out / name, source.read_bytes())
+    scene_path = out / "scene.yaml"
+    save_scene(bundled, scene_path)
+    scene = load_scene(scene_path)
+    maps = evaluate(scene)
+    data = summary(maps, scene.name, scene_path, "fast")
+    data["run"] = {"run_dir": str(view.run_dir.resolve()), "experiment": str(view.experiment_path), "candidate": candidate.id}
+    write_atomic(out / "summary.json", json_bytes(data))
+    write_text_atomic(out / "mss.urdf", build_urdf(scene))
+    for stem, mesh in map_meshes(maps, coupling_offset=scene.mss.coupling_offset).items():
+        write_stl(mesh, out / f"{stem}.stl")
+
+    baseline_maps = Evaluator().evaluate(view.scene)
+    before, after = baseline_maps.volumes, maps.volumes
+    recorded = _objective_volumes(view, maps)
+    reproduces = all(recorded[k] == candidate.volumes.get(k) for k in recorded)
+    changes = describe_changes(view.scene, scene)
+    box = maps.grid.box_volume
+    title = f"{scene.name}: candidate {candidate.id} of run {view.run_dir.resolve().name}"
+    subtitle = (
+        f"feasible {before['feasible']:.2f} \u2192 {after['feasible']:.2f} m\u00b3 "
+        f"({before['feasible'] / box:.1%} \u2192 {after['feasible'] / box:.1%} of the {box:.2f} m\u00b3 workspace)\n"
+        f"collision-infeasible {before['collision_infeasible']:.2f} \u2192 {after['collision_infeasible']:.2f} m\u00b3, "
+        f"force-infeasible {before['force_infeasible']:.2f} \u2192 {after['force_infeasible']:.2f} m\u00b3"
+    )
+    write_atomic(out / "floorplan.png", floorplan_png(view.scene, scene, maps, title, subtitle))
+    report = report_markdown(view, candidate, scene, before, after, changes, reproduces, recorded, box, list(mesh_sources))
+    write_text_atomic(out / "report.md", report)
+
+    for stale in sorted(set(previous) - set(files)):
+        path = out / stale
+        if path.is_file() or path.is_symlink():
+            path.unlink()
+    meshes = out / MESH_FOLDER
+    if meshes.is_dir() and not any(meshes.iterdir()):
+        meshes.rmdir()
+    _write_manifest(out, view, candidate, files)
+    return ExportResult(out, candidate, files, before, after, reproduces, changes)
+
+
+def _write_manifest(out: Path, view: RunView, candidate: Candidate, files: list[str]) -> None:
+    data = {"run_dir": str(view.run_dir.resolve()), "candidate": candidate.id, "files": files}
+    write_atomic(out / MANIFEST, json_bytes(data))
+
+
+def _objective_volumes(view: RunView, maps: FeasibilityMaps) -> dict:
+    """The journal's volume keys as the run's objective computes them, from `maps`."""
+    inside = region_mask(maps.points, view.experiment.objective.region)
+    return {
+        "feasible_m3": maps.grid.volume(maps.feasible & inside),
+        "collision_infeasible_m3": maps.volumes["collision_infeasible"],
+        "force_infeasible_m3": maps.volumes["force_infeasible"],
+    }
+
+
+# --- changes in plain words ------------------------------------------------------------------
+
+
+def _metres(value: float) -> str:
+    return f"{abs(value):.2f} m" if abs(value) >= 0.005 else f"{abs(value) * 1000:.1f} mm"
+
+
+def _degrees(value_rad: float) -> str:
+    return f"{abs(math.degrees(value_rad)):.1f}".rstrip("0").rstrip(".") + " degrees"
+
+
+def _wrapped(angle: float) -> float:
+    """An angle difference in (-pi, pi]."""
+    return math.pi - (math.pi - angle) % (2 * math.pi)
+
+
+def _shift_words(delta, vertical_words: bool) -> list[str]:
+    words = [f"{_metres(d)} in {'+' if d > 0 else '-'}{axis}" for axis, d in zip("xy", delta[:2]) if abs(d) > MOVE_TOLERANCE]
+    dz = delta[2]
+    if abs(dz) > MOVE_TOLERANCE:
+        words.append(f"{_metres(dz)} {'up' if dz > 0 else 'down'}" if vertical_words else f"{_metres(dz)} in {'+' if dz > 0 else '-'}z")
+    return words
+
+
+def _join(words: list[str]) -> str:
+    return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " and " + words[-1]
+
+
+def obstacle_change(name: str, before, after) -> str | None:
+    """e.g. "move mockup_satellite 1.20 m in +x and 0.40 m in -y, turn it 30 degrees counter-clockwise
+    (seen from above)"; None if the pose did not change. `before`, `after`: `mss.scene.Pose`."""
+    delta = np.subtract(after.xyz, before.xyz)
+    turns = [_wrapped(a - b) for a, b in zip(after.rpy, before.rpy)]
+    parts = []
+    shift = _shift_words(delta, vertical_words=True)
+    if shift:
+        parts.append(f"move {name} {_join(shift)}")
+    rotation = []
+    if abs(turns[2]) > MOVE_TOLERANCE:
+        sense = "counter-clockwise" if turns[2] > 0 else "clockwise"
+        rotation.append(f"turn it {_degrees(turns[2])} {sense} (seen from above)")
+    for axis, turn in zip("xy", turns[:2]):
+        if abs(turn) > MOVE_TOLERANCE:
+            rotation.append(f"tilt it {_degrees(turn)} about {'+' if turn > 0 else '-'}{axis}")
+    if not parts and not rotation:
+        return None
+    if not parts:
+        rotation[0] = rotation[0].replace("turn it", f"turn {name}", 1).replace("tilt it", f"tilt {name}", 1)
+    return ", ".join(parts + rotation)
+
+
+def pulley_change(name: str, before, after) -> str | None:
+    """e.g. "move pulley p1 0.20 m in -x and 0.10 m up"; None if it did not move."""
+    shift = _shift_words(np.subtract(after, before), vertical_words=True)
+    return f"move pulley {name} {_join(shift)}" if shift else None
+
+
+def describe_changes(baseline: Scene, layout: Scene) -> list[str]:
+    """Every change from `baseline` to `layout`, in plain words, obstacles first, then pulleys."""
+    changes = []
+    for obstacle in layout.obstacles:
+        words = obstacle_change(obstacle.name, baseline.obstacle(obstacle.name).pose, obstacle.pose)
+        if words:
+            changes.append(words)
+    before = {p.name: p.position for p in baseline.mss.pulleys}
+    for pulley in layout.mss.pulleys:
+        words = pulley_change(pulley.name, before[pulley.name], pulley.position)
+        if words:
+            changes.append(words)
+    return changes
+
+
+def _pose_words(pose) -> str:
+    x, y, z = pose.xyz
+    roll, pitch, yaw = (math.degrees(a) for a in pose.rpy)
+    text = f"x {x:.3f} m, y {y:.3f} m, z {z:.3f} m, yaw {yaw:.1f} deg"
+    if abs(roll) > 0.05 or abs(pitch) > 0.05:
+        text += f", roll {roll:.1f} deg, pitch {pitch:.1f} deg"
+    return text
+
+
+def report_markdown(view, candidate, scene, before, after, changes, reproduces, recorded, box, meshes) -> str:
+    """report.md: what the bundle is, the volumes before and after, and the changes in words."""
+    run = view.run_dir.resolve()
+    lines = [
+        f"# Lab layout for the MSS: candidate {candidate.id} of run `{run.name}`",
+        "",
+        f"Run folder `{run}`, experiment `{view.experiment_path}`, scene `{view.experiment.scene}`; "
+        f"candidate {candidate.id} (generation {candidate.generation}), status {candidate.status}.",
+        "",
+        f"## Volumes (positions of the cable attachment point D, {box:.2f} m^3 workspace)",
+        "",
+        "| set | before (the scene as it is) | after (this layout) | change |",
+        "| --- | ---: | ---: | ---: |",
+    ]
+    for key, label in VOLUME_ROWS:
+        b, a = before[key], after[key]
+        relative = f" ({(a - b) / b:+.1%})" if b else ""
+        lines.append(f"| {label} | {b:.3f} m^3 ({b / box:.1%}) | {a:.3f} m^3 ({a / box:.1%}) | {a - b:+.3f} m^3{relative} |")
+    if view.experiment.objective.region is not None:
+        lines += ["", f"The search maximised the feasible volume inside the objective's region: {recorded['feasible_m3']:.3f} m^3 here."]
+    lines += ["", "## Changes", ""]
+    lines += [f"- {change}" for change in changes] or ["- none: this is the scene as it is"]
+    moved = [o for o in scene.obstacles if o.pose != view.scene.obstacle(o.name).pose]
+    moved_pulleys = [p for p in scene.mss.pulleys if tuple(p.position) != next(q.position for q in view.scene.mss.pulleys if q.name == p.name)]
+    if moved or moved_pulleys:
+        lines += ["", "New positions (lab frame; exact values in `scene.yaml`):", ""]
+        lines += [f"- {o.name}: {_pose_words(o.pose)}" for o in moved]
+        lines += [f"- pulley {p.name}: x {p.position[0]:.3f} m, y {p.position[1]:.3f} m, z {p.position[2]:.3f} m" for p in moved_pulleys]
+    lines += ["", "## Check", ""]
+    if reproduces:
+        lines.append("Evaluating the bundled `scene.yaml` gives exactly the volumes the run's journal recorded for this candidate.")
+    else:
+        journal = ", ".join(f"{k} {v:.6f}" for k, v in candidate.volumes.items())
+        now = ", ".join(f"{k} {v:.6f}" for k, v in recorded.items())
+        lines.append(f"**Warning**: evaluating the bundled scene now gives {now} m^3, but the journal recorded {journal} m^3 "
+                     "(has the evaluator changed since the run?). The maps in this bundle are those of the evaluation now.")
+    lines += [
+        "", "## Files", "",
+        "- `scene.yaml`: the layout as a full scene" + (f"; its meshes are in `{MESH_FOLDER}/` ({', '.join(Path(m).name for m in meshes)})" if meshes else ""),
+        "- `mss.urdf`: the MSS (reversed-tree URDF) with this layout's pulleys",
+        "- `collision_map.stl`, `force_map.stl`, `infeasible_map.stl`: closed non-feasibility maps (lab frame, metres) for the position of D",
+        f"- `collision_map_E.stl`, `force_map_E.stl`, `infeasible_map_E.stl`: the same for the coupling point E ({scene.mss.coupling_offset:.3f} m below D)",
+        "- `floorplan.png`: top view with the moves and the feasible workspace by usable height",
+        "- `summary.json`: the `mss-layout evaluate` summary of `scene.yaml`",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+__all__ = ["RunView", "open_run", "choose_candidate", "check_out_folder", "export_bundle", "describe_changes", "ExportResult"]

@@ -1,0 +1,169 @@
+"""The export bundle: the scene reproduces the journal, closed maps, moves in words, clean replacement,
+bad RUN_DIR and candidate ids refused before anything is written."""
+
+import copy
+import json
+import math
+
+import pytest
+import trimesh
+
+from layout_opt.cli import main
+from layout_opt.export import MANIFEST, obstacle_change, open_run, pulley_change
+from mss.evaluate import evaluate
+from mss.scene import Pose, load_scene
+from tests.layout_opt.conftest import write_experiment
+
+EXPERIMENT = {
+    "scene": "scene.yaml",
+    "search": {
+        "obstacles": {"block": {"x": [0.0, 5.5], "y": [1.0, 4.0], "yaw": [-1.5, 1.5]}},
+        "pulleys": {"p1": {"z": [3.3, 3.7]}},
+    },
+    "constraints": {"floor": {"min": [1.0, 0.0], "max": [5.5, 5.0]}, "clearance": 0.1},
+    "optimiser": {"method": "cmaes", "budget": 7, "seed": 0, "workers": 1},
+}
+STEMS = ("collision_map", "force_map", "infeasible_map")
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("exported")
+    experiment = write_experiment(folder, copy.deepcopy(EXPERIMENT))
+    assert main(["optimise", str(experiment), "--out", str(folder / "run"), "--no-record"]) == 0
+    return folder / "run"
+
+
+@pytest.fixture(scope="module")
+def candidates(run_dir):
+    return open_run(run_dir).candidates
+
+
+@pytest.fixture(scope="module")
+def bundle(run_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("bundles") / "best"
+    assert main(["export", str(run_dir), "--out", str(out)]) == 0
+    return out
+
+
+def best_of(candidates):
+    ok = [c for c in candidates if c.status == "ok"]
+    return max(ok, key=lambda c: (c.volumes["feasible_m3"], -c.id))
+
+
+def test_bundle_holds_every_file(bundle):
+    names = {p.relative_to(bundle).as_posix() for p in bundle.rglob("*") if p.is_file()}
+    expected = {"scene.yaml", "mss.urdf", "floorplan.png", "report.md", "summary.json", MANIFEST, "meshes/block.stl"}
+    expected |= {f"{stem}{suffix}.stl" for stem in STEMS for suffix in ("", "_E")}
+    assert names == expected
+    assert "meshes/block.stl" in (bundle / "scene.yaml").read_text()
+    assert (bundle / "floorplan.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert '<robot name="mss_test-lab">' in (bundle / "mss.urdf").read_text()
+
+
+def test_exported_scene_reproduces_the_journal_exactly(bundle, candidates):
+    best = best_of(candidates)
+    maps = evaluate(load_scene(bundle / "scene.yaml"))
+    assert maps.volumes["feasible"] == best.volumes["feasible_m3"]
+    assert maps.volumes["collision_infeasible"] == best.volumes["collision_infeasible_m3"]
+    assert maps.volumes["force_infeasible"] == best.volumes["force_infeasible_m3"]
+    summary = json.loads((bundle / "summary.json").read_text())
+    assert summary["volume_m3"]["feasible"] == best.volumes["feasible_m3"] and summary["run"]["candidate"] == best.id
+    p1 = load_scene(bundle / "scene.yaml").mss.pulley_positions[0]
+    assert p1[2] == best.values[3]
+    assert "gives exactly the volumes" in (bundle / "report.md").read_text()
+
+
+def test_stl_maps_are_closed_with_positive_volume(bundle):
+    for stem in STEMS:
+        d = trimesh.load(bundle / f"{stem}.stl")
+        e = trimesh.load(bundle / f"{stem}_E.stl")
+        assert d.is_watertight and d.volume > 0, stem
+        assert e.is_watertight and math.isclose(e.volume, d.volume, rel_tol=1e-6)
+        assert math.isclose(d.bounds[0][2] - e.bounds[0][2], 0.35, abs_tol=1e-6)
+
+
+def test_report_names_the_moves_in_words(run_dir, candidates, tmp_path):
+    chosen = next(c for c in candidates if c.status == "ok" and c.id > 0)
+    out = tmp_path / "bundle"
+    assert main(["export", str(run_dir), "--candidate", str(chosen.id), "--out", str(out)]) == 0
+    report = (out / "report.md").read_text()
+    dx, dy = chosen.values[0] - 3.0, chosen.values[1] - 2.5
+    assert f"move block {abs(dx):.2f} m in {'+' if dx > 0 else '-'}x and {abs(dy):.2f} m in {'+' if dy > 0 else '-'}y, turn it " in report
+    dz = chosen.values[3] - 3.5
+    assert f"move pulley p1 {abs(dz):.2f} m {'up' if dz > 0 else 'down'}" in report
+    assert "| feasible |" in report and "m^3" in report and "%" in report
+
+
+def test_change_words():
+    before = Pose(xyz=(3.0, 2.5, 0.0))
+    after = Pose(xyz=(4.2, 2.1, 0.0), rpy=(0.0, 0.0, math.radians(30)))
+    assert obstacle_change("mockup_satellite", before, after) == (
+        "move mockup_satellite 1.20 m in +x and 0.40 m in -y, turn it 30 degrees counter-clockwise (seen from above)"
+    )
+    assert obstacle_change("table", Pose(rpy=(0, 0, 3.0)), Pose(rpy=(0, 0, -3.0))) == (
+        "turn table 16.2 degrees counter-clockwise (seen from above)"
+    )
+    assert obstacle_change("table", before, before) is None
+    assert pulley_change("p1", (-0.5, -0.5, 3.5), (-0.7, -0.5, 3.6)) == "move pulley p1 0.20 m in -x and 0.10 m up"
+    assert pulley_change("p1", (0, 0, 3.5), (0, 0, 3.5)) is None
+
+
+def test_second_export_replaces_the_bundle_cleanly(run_dir, candidates, tmp_path):
+    out = tmp_path / "bundle"
+    assert main(["export", str(run_dir), "--out", str(out)]) == 0
+    first = {p.name: p.read_bytes() for p in out.iterdir() if p.suffix in (".yaml", ".md", ".json", ".stl")}
+    manifest = json.loads((out / MANIFEST).read_text())
+    manifest["files"].append("meshes/old_fixture.stl")  # as if an earlier export had used another mesh
+    (out / MANIFEST).write_text(json.dumps(manifest))
+    (out / "meshes" / "old_fixture.stl").write_bytes(b"stale")
+    (out / "notes.txt").write_text("the lab team's own notes")
+    other = next(c for c in candidates if c.status == "ok" and c.id != best_of(candidates).id)
+    assert main(["export", str(run_dir), "--candidate", str(other.id), "--out", str(out)]) == 0
+    assert not (out / "meshes" / "old_fixture.stl").exists()
+    assert (out / "notes.txt").read_text() == "the lab team's own notes"
+    assert not [p for p in out.rglob("*") if ".tmp" in p.name]
+    assert json.loads((out / "summary.json").read_text())["run"]["candidate"] == other.id
+    assert main(["export", str(run_dir), "--out", str(out)]) == 0
+    again = {p.name: p.read_bytes() for p in out.iterdir() if p.suffix in (".yaml", ".md", ".json", ".stl")}
+    assert again == first
+
+
+@pytest.mark.parametrize("setup, expected", [
+    ("missing", "is not a folder"),
+    ("empty", "not a run folder"),
+    ("bad-run-json", "corrupted"),
+    ("bad-study", "not a readable run journal"),
+])
+def test_bad_run_dir_is_refused_before_writing(tmp_path, run_dir, capsys, setup, expected):
+    bad = tmp_path / "bad"
+    if setup != "missing":
+        bad.mkdir()
+    if setup in ("bad-run-json", "bad-study"):
+        (bad / "study.db").write_bytes((run_dir / "study.db").read_bytes() if setup == "bad-run-json" else b"not a database")
+        (bad / "run.json").write_text("{not json" if setup == "bad-run-json" else (run_dir / "run.json").read_text())
+    out = tmp_path / "out"
+    assert main(["export", str(bad), "--out", str(out)]) == 2
+    message = capsys.readouterr().err
+    assert expected in message and len(message.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("which, expected", [("999", "no such candidate"), ("rejected", "rejected before evaluation"), ("-1", "no such candidate")])
+def test_bad_candidate_is_refused_before_writing(tmp_path, run_dir, candidates, capsys, which, expected):
+    if which == "rejected":
+        which = str(next(c.id for c in candidates if c.status.startswith("rejected:")))
+    out = tmp_path / "out"
+    assert main(["export", str(run_dir), "--candidate", which, "--out", str(out)]) == 2
+    message = capsys.readouterr().err
+    assert expected in message and len(message.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_foreign_out_folder_is_refused(tmp_path, run_dir, capsys):
+    out = tmp_path / "project"
+    out.mkdir()
+    (out / "scene.yaml").write_text("name: my own scene\n")
+    assert main(["export", str(run_dir), "--out", str(out)]) == 2
+    assert "holds no export bundle" in capsys.readouterr().err
+    assert (out / "scene.yaml").read_text() == "name: my own scene\n"
