@@ -6,6 +6,7 @@ the user's (`mss.errors.MssError`) print one line and exit 2; `--debug` shows th
 
 import argparse
 import sys
+import warnings
 
 from rich.console import Console
 
@@ -26,9 +27,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_warnings(command: str) -> None:
+    """Print warnings of mss (legal but suspicious input) as one line each on stderr."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"mss-layout {command}: warning: {message}", file=sys.stderr)
+
+    warnings.showwarning = show
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     console = Console()
+    _show_warnings(args.command)
     try:
         return args.run(args, console)
     except MssError as error:

@@ -5,6 +5,7 @@ Each worker receives the design space and the experiment once (at start-up), kee
 they finish; the run loop journals them in any order, ids being fixed beforehand.
 """
 
+import signal
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
 from mss.evaluate import Evaluator
@@ -15,7 +16,9 @@ _worker_context = None  # (space, experiment, evaluator) of this worker process
 
 
 def _start_worker(space, experiment) -> None:
+    """Worker start-up: Ctrl-C is the driver's to handle (it stops the pool and says how to resume)."""
     global _worker_context
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _worker_context = (space, experiment, Evaluator())
 
 

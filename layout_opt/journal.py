@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import optuna
+import sqlalchemy
 from optuna.distributions import FloatDistribution
 from optuna.trial import TrialState, create_trial
 
@@ -48,9 +49,16 @@ class Journal:
 
     def __init__(self, storage_url: str, meta: dict):
         optuna.logging.set_verbosity(optuna.logging.WARNING)
-        self.storage = optuna.storages.RDBStorage(storage_url, engine_kwargs={"connect_args": {"timeout": 60}})
-        self.study = optuna.create_study(storage=self.storage, study_name=STUDY_NAME, direction="maximize", load_if_exists=True)
-        stored = self.study.user_attrs.get("meta")
+        try:
+            self.storage = optuna.storages.RDBStorage(storage_url, engine_kwargs={"connect_args": {"timeout": 60}})
+            others = [name for name in optuna.get_all_study_names(self.storage) if name != STUDY_NAME]
+            if others and STUDY_NAME not in optuna.get_all_study_names(self.storage):
+                raise RunDirError(f"{storage_url}: holds other Optuna studies ({', '.join(others)}), not an mss-layout run; use a new RUN_DIR")
+            self.study = optuna.create_study(storage=self.storage, study_name=STUDY_NAME, direction="maximize", load_if_exists=True)
+            stored = self.study.user_attrs.get("meta")
+        except (sqlalchemy.exc.SQLAlchemyError, RuntimeError, ValueError) as error:
+            first_line = str(error).splitlines()[0]
+            raise RunDirError(f"{storage_url}: not a readable mss-layout journal ({first_line}); use a new RUN_DIR") from None
         if stored is None:
             self.study.set_user_attr("meta", meta)
         elif stored != meta:

@@ -8,12 +8,12 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from mss.files import write_text_atomic
+from mss.grid import DEFAULT_MAX_POINTS, check_grid_size
 
 from .errors import RunDirError
 from .experiment import load_experiment
-from .journal import Journal
 from .recording import RECORDING_NAME, Recorder
-from .run import Run, RunSettings, best_candidate, run_meta
+from .run import Run, RunSettings, best_candidate
 from .run_outputs import write_best, write_candidates_csv
 
 
@@ -52,13 +52,16 @@ def read_run_info(run_dir: Path) -> dict:
         raise RunDirError(f"{path}: corrupted ({error}); the journal study.db may still be intact") from None
 
 
-def optimise(experiment_path: Path, run_dir: Path, overrides: dict, resume: bool, console: Console, record: bool = True) -> int:
+def optimise(
+    experiment_path: Path, run_dir: Path, overrides: dict, resume: bool, console: Console,
+    record: bool = True, max_points: int = DEFAULT_MAX_POINTS,
+) -> int:
     experiment, scene = load_experiment(experiment_path)
+    check_grid_size(scene.workspace, max_points, experiment.scene)
     settings = RunSettings(**(experiment.optimiser.model_dump() | overrides))
-    run = Run(experiment, scene, None, settings)
+    run = Run(experiment, scene, settings)
     prepare_run_dir(run_dir, resume)
-    journal = Journal.in_run_dir(run_dir, run_meta(experiment, settings, run.space, run.optimiser))
-    run.journal = journal
+    journal = run.open_journal(run_dir)
     write_run_info(run_dir, experiment_path, experiment, settings)
     recorder = Recorder(run_dir / RECORDING_NAME, scene, run.space, experiment, name=run_dir.name) if record else None
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())

@@ -9,6 +9,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .errors import SceneError
+
 GRID_ROUNDING = 1e-6  # in steps: a spacing that divides the length within this gives both ends
 
 
@@ -55,3 +57,21 @@ def workspace_grid(workspace) -> WorkspaceGrid:
     counts = grid_counts(box_min, box_max, spacing)
     axes = tuple(box_min[k] + np.arange(counts[k]) * spacing[k] for k in range(3))
     return WorkspaceGrid(axes, box_min, box_max, spacing)
+
+
+DEFAULT_MAX_POINTS = 4_000_000  # fits this 2-core, 24 GB machine with room to spare
+
+
+def check_grid_size(workspace, max_points: int, file) -> None:
+    """Refuse a grid of more than `max_points` points, naming a spacing that fits."""
+    counts = grid_counts(workspace.min, workspace.max, workspace.spacing)
+    total = int(np.prod(counts))
+    if total <= max_points:
+        return
+    factor = (total / max_points) ** (1 / 3)
+    spacing = np.array(workspace.spacing) * factor
+    while int(np.prod(grid_counts(workspace.min, workspace.max, spacing))) > max_points:
+        spacing *= 1.01
+    suggestion = ", ".join(f"{s:.3g}" for s in np.ceil(spacing * 1000) / 1000)
+    raise SceneError(file, "workspace.spacing", f"the grid has {total:,} points, more than --max-points {max_points:,}",
+                     f"use a spacing of at least [{suggestion}] m, or raise --max-points")

@@ -7,6 +7,7 @@ Mesh paths are held absolute once loaded, and written relative to the file on sa
 """
 
 import os
+import warnings
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -248,7 +249,31 @@ def load_scene(path) -> Scene:
         if obstacle.kind == "mesh":
             key = f"obstacles[{index}] ({obstacle.name}).mesh '{written_meshes[index]}'"
             load_mesh(obstacle.mesh, obstacle.scale or 1.0, path, key)
+    _warn_if_unusual(scene, path)
     return scene
+
+
+class SceneWarning(UserWarning):
+    """A scene that is legal but probably not what its author meant."""
+
+
+MILLIMETRE_SUSPICION = 20.0  # an obstacle this many times the workspace diagonal is suspect
+
+
+def _warn_if_unusual(scene: Scene, path: Path) -> None:
+    box = np.array(scene.workspace.max) - np.array(scene.workspace.min)
+    diagonal = float(np.linalg.norm(box))
+    for index, obstacle in enumerate(scene.obstacles):
+        extent = float(np.ptp(obstacle.world_mesh().vertices, axis=0).max())
+        if extent > MILLIMETRE_SUSPICION * diagonal:
+            warnings.warn(SceneWarning(
+                f"{path}: obstacles[{index}] ({obstacle.name}): {extent:.0f} m across in a {diagonal:.1f} m workspace; "
+                f"a CAD export in millimetres? (add scale: 0.001)"), stacklevel=3)
+    lowest = min(scene.mss.pulleys, key=lambda p: p.position[2])
+    if scene.workspace.max[2] >= lowest.position[2]:
+        warnings.warn(SceneWarning(
+            f"{path}: workspace.max: reaches z = {scene.workspace.max[2]} m, at or above pulley {lowest.name} "
+            f"(z = {lowest.position[2]} m); those points are infeasible"), stacklevel=3)
 
 
 def _resolve_mesh_path(scene_path: Path, written: str, key: str) -> str:

@@ -5,6 +5,8 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
+from mss.grid import DEFAULT_MAX_POINTS, check_grid_size
+
 from ..errors import UsageError
 
 
@@ -15,6 +17,7 @@ def register(sub):
     p.add_argument("--method", choices=("fast", "reference"), default="fast", help="fast (default) or the per-point reference")
     p.add_argument("--inflate", type=float, default=0.0, metavar="M", help="grow the STL maps by M metres (default 0)")
     p.add_argument("--rrd", type=Path, metavar="FILE", help="also record the scene for the rerun viewer (open with: rerun FILE)")
+    p.add_argument("--max-points", type=int, default=DEFAULT_MAX_POINTS, help=f"refuse larger grids (default {DEFAULT_MAX_POINTS:,})")
     p.set_defaults(run=run)
 
 
@@ -30,6 +33,7 @@ def run(args, console: Console) -> int:
     if args.rrd is not None and (args.rrd.is_dir() or args.rrd.suffix != ".rrd"):
         raise UsageError(f"--rrd: '{args.rrd}' must be a file path ending in .rrd (not a folder)")
     scene = load_scene(args.scene)
+    check_grid_size(scene.workspace, args.max_points, args.scene)
     _prepare_folder(args.out)
     with stage_progress(console, enabled=args.method == "reference") as progress:
         maps = evaluate(scene, args.method, progress=progress)

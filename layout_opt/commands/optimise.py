@@ -4,6 +4,8 @@ from pathlib import Path
 
 from rich.console import Console
 
+from mss.grid import DEFAULT_MAX_POINTS
+
 from ..errors import UsageError
 
 
@@ -17,6 +19,7 @@ def register(sub):
     p.add_argument("--method", choices=("cmaes", "exhaustive", "refine"), help="optimiser (overrides the file)")
     p.add_argument("--resume", action="store_true", help="continue the run in RUN_DIR (or start it if missing)")
     p.add_argument("--no-record", action="store_true", help="do not write RUN_DIR/recording.rrd (the rerun review recording)")
+    p.add_argument("--max-points", type=int, default=DEFAULT_MAX_POINTS, help=f"refuse scenes with larger grids (default {DEFAULT_MAX_POINTS:,})")
     p.set_defaults(run=run)
 
 
@@ -30,4 +33,4 @@ def run(args, console: Console) -> int:
     if args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed: must be >= 0, got {args.seed}")
     overrides = {k: getattr(args, k) for k in ("budget", "workers", "seed", "method") if getattr(args, k) is not None}
-    return optimise(args.experiment, args.out, overrides, args.resume, console, record=not args.no_record)
+    return optimise(args.experiment, args.out, overrides, args.resume, console, record=not args.no_record, max_points=args.max_points)
