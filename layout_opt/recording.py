@@ -171,6 +171,7 @@ class Recorder:
         self.evaluator = Evaluator()
         self.movable = list(space.movable_obstacles) if space is not None else []
         self._partial = self.path.with_name(f".{self.path.name}.partial-{os.getpid()}")
+        _remove_dead_partials(self.path)
         self._volumes: dict[int, float | None] = {}  # finished id -> feasible volume (status ok) or None
         self._next_best = 0  # the first id whose best-so-far is not yet logged
         self._best: float | None = None
@@ -413,6 +414,19 @@ class Recorder:
     def __exit__(self, *exc):
         self.close()
         return False
+
+
+def _remove_dead_partials(path: Path) -> None:
+    """Remove the partial files of `path` left by recorders that were killed (their process is gone)."""
+    for partial in path.parent.glob(f".{path.name}.partial-*"):
+        try:
+            os.kill(int(partial.name.rsplit("-", 1)[1]), 0)
+        except ValueError:
+            continue  # not one of ours
+        except ProcessLookupError:
+            partial.unlink(missing_ok=True)
+        except PermissionError:
+            pass  # alive, another user's
 
 
 def record_scene(path, scene: Scene, maps: FeasibilityMaps | None = None) -> dict:

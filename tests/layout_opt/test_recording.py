@@ -159,3 +159,13 @@ def test_display_mesh_decimates_large_meshes_only():
     small = display_mesh(sphere, max_faces=2000)
     assert 0 < len(small.faces) <= 2000
     np.testing.assert_allclose(np.linalg.norm(small.vertices, axis=1), 1.0, atol=0.05)
+
+
+def test_a_killed_recorders_partial_file_is_removed(tmp_path, scene_file):
+    dead = tmp_path / ".scene.rrd.partial-999999999"
+    dead.write_bytes(b"half a recording")
+    foreign = tmp_path / ".scene.rrd.partial-notes"
+    foreign.write_text("not ours")
+    with Recorder(tmp_path / "scene.rrd", load_scene(scene_file)):
+        pass
+    assert not dead.exists() and foreign.exists() and (tmp_path / "scene.rrd").is_file()
