@@ -31,7 +31,7 @@ def load_mesh(path: Path, scale: float, file, key: str) -> trimesh.Trimesh:
 @lru_cache(maxsize=64)
 def _load_cached(path: str, scale: float, _mtime_ns: int, _size: int, file: str, key: str):
     try:
-        mesh = trimesh.load_mesh(path, process=True)
+        mesh = trimesh.load_mesh(path, process=False)  # processing would drop NaN vertices silently
     except Exception as exc:  # trimesh raises many kinds; all mean "unreadable"
         raise SceneError(file, key, f"mesh cannot be read: {exc}", "re-export it") from None
     if isinstance(mesh, trimesh.Scene):
@@ -40,6 +40,7 @@ def _load_cached(path: str, scale: float, _mtime_ns: int, _size: int, file: str,
         raise SceneError(file, key, "mesh is empty (no faces)", "re-export it with geometry")
     if not np.isfinite(mesh.vertices).all():
         raise SceneError(file, key, "mesh has NaN or infinite vertices", "repair it")
+    mesh.process()  # merge duplicate vertices so that edges are shared
     mesh.apply_scale(scale)
     if (mesh.area_faces < MIN_FACE_AREA).any():
         count = int((mesh.area_faces < MIN_FACE_AREA).sum())

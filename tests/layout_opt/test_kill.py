@@ -54,3 +54,24 @@ def test_sigkill_at_random_moments_then_resume_loses_and_changes_nothing(tmp_pat
     assert finish.wait(timeout=300) == 0, finish.stderr.read().decode()
     assert _rows(run_dir) == _rows(reference)
     assert (run_dir / "best" / "scene.yaml").read_bytes() == (reference / "best" / "scene.yaml").read_bytes()
+
+
+def test_ctrl_c_stops_cleanly_says_how_to_resume_and_loses_nothing(tmp_path):
+    experiment = write_experiment(tmp_path)
+    reference = tmp_path / "reference"
+    assert _optimise(experiment, reference).wait(timeout=300) == 0
+    run_dir = tmp_path / "interrupted"
+    process = _optimise(experiment, run_dir, "--workers", "2")
+    while process.poll() is None and _finished(run_dir) < 3:
+        time.sleep(0.01)
+    process.send_signal(signal.SIGINT)
+    assert process.wait(timeout=120) == 130
+    stderr = process.stderr.read().decode()
+    assert "Traceback" not in stderr
+    assert _finished(run_dir) >= 3
+    finish = subprocess.run(
+        [sys.executable, "-m", "layout_opt.cli", "optimise", str(experiment), "--out", str(run_dir), "--budget", BUDGET, "--resume"],
+        capture_output=True, text=True, env=os.environ | {"PYTHONPATH": os.getcwd()},
+    )
+    assert finish.returncode == 0, finish.stderr
+    assert _rows(run_dir) == _rows(reference)
