@@ -1,4 +1,5 @@
-"""Where candidates are evaluated: in this process, or in a local pool of worker processes.
+"""Where candidates are evaluated: in this process, in a local pool of worker processes, or on a
+Dask cluster (`dask_executor`).
 
 Each worker receives the design space and the experiment once (at start-up), keeps its own
 `Evaluator` cache, and turns (id, design vector) into (id, Assessment). Results come back as
@@ -62,5 +63,15 @@ class PoolExecutor:
         self.pool.shutdown(wait=True, cancel_futures=True)
 
 
-def make_executor(space, experiment, workers: int):
+EXECUTORS = ("local", "dask")
+
+
+def make_executor(space, experiment, workers: int, executor: str = "local", scheduler: str | None = None):
+    """`local`: this process (1 worker) or a process pool; `dask`: a Dask cluster at `scheduler`."""
+    if executor == "dask":
+        from .dask_executor import DaskExecutor
+
+        return DaskExecutor(space, experiment, workers, scheduler or "local")
+    if executor != "local":
+        raise ValueError(f"unknown executor '{executor}'; choose one of: {', '.join(EXECUTORS)}")
     return InlineExecutor(space, experiment) if workers <= 1 else PoolExecutor(space, experiment, workers)

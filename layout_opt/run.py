@@ -31,6 +31,8 @@ class RunSettings:
     budget: int
     seed: int
     workers: int
+    executor: str = "local"  # "local" or "dask"; where candidates run, never what they are
+    scheduler: str | None = None  # Dask scheduler address, or "local" for a LocalCluster
 
 
 def run_meta(experiment, settings: RunSettings, space: DesignSpace, optimiser: Optimiser) -> dict:
@@ -109,7 +111,7 @@ class Run:
 
     def execute(self) -> list[Candidate]:
         """Run (or resume) to the end; return every candidate."""
-        executor = make_executor(self.space, self.experiment, self.settings.workers)
+        executor = make_executor(self.space, self.experiment, self.settings.workers, self.settings.executor, self.settings.scheduler)
         try:
             generation = 0
             while members := self._journal_generation(generation, candidates := self.journal.candidates()):

@@ -19,6 +19,8 @@ def register(sub):
     p.add_argument("--method", choices=("cmaes", "exhaustive", "refine"), help="optimiser (overrides the file)")
     p.add_argument("--resume", action="store_true", help="continue the run in RUN_DIR (or start it if missing)")
     p.add_argument("--no-record", action="store_true", help="do not write RUN_DIR/recording.rrd (the rerun review recording)")
+    p.add_argument("--executor", choices=("local", "dask"), default="local", help="where candidates run: local processes (default) or a Dask cluster")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address (tcp://host:8786), or 'local' for a LocalCluster of --workers processes")
     p.add_argument("--max-points", type=int, default=DEFAULT_MAX_POINTS, help=f"refuse scenes with larger grids (default {DEFAULT_MAX_POINTS:,})")
     p.set_defaults(run=run)
 
@@ -32,5 +34,7 @@ def run(args, console: Console) -> int:
             raise UsageError(f"--{flag}: must be at least 1, got {value}")
     if args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed: must be >= 0, got {args.seed}")
-    overrides = {k: getattr(args, k) for k in ("budget", "workers", "seed", "method") if getattr(args, k) is not None}
+    if args.scheduler is not None and args.executor != "dask":
+        raise UsageError("--scheduler: only with --executor dask")
+    overrides = {k: getattr(args, k) for k in ("budget", "workers", "seed", "method", "executor", "scheduler") if getattr(args, k) is not None}
     return optimise(args.experiment, args.out, overrides, args.resume, console, record=not args.no_record, max_points=args.max_points)

@@ -1,0 +1,84 @@
+"""Candidates evaluated on a Dask cluster (`--executor dask --scheduler ADDRESS|local`).
+
+The design space, the experiment and the bytes of every mesh the scene uses reach each worker
+once, in a worker plugin (a worker that joins later, or restarts, gets them too); a task is then
+only (id, design vector). Dask reschedules the task of a worker that dies mid-candidate on
+another one, and `retries` re-runs a task that raised. Results come back as they complete; the
+run loop journals each once, by id, so where or in which order a candidate ran changes nothing.
+"""
+
+import dataclasses
+import hashlib
+import logging
+import uuid
+from pathlib import Path
+
+from distributed import Client, LocalCluster, WorkerPlugin, as_completed, get_worker
+
+from mss.evaluate import Evaluator
+
+from .errors import UsageError
+from .executors import assess_candidate
+
+PLUGIN_NAME = "mss-layout-run"
+TASK_RETRIES = 2
+
+
+class RunContextPlugin(WorkerPlugin):
+    """Gives each worker the run's design space and experiment, with the meshes as local files."""
+
+    def __init__(self, space, experiment):
+        self.space, self.experiment = space, experiment
+        self.meshes = {str(o.mesh): Path(o.mesh).read_bytes() for o in space.scene.obstacles if o.mesh is not None}
+        self.context = None
+
+    def setup(self, worker):
+        folder = Path(worker.local_directory) / "mss-layout-meshes"
+        folder.mkdir(parents=True, exist_ok=True)
+        local = {}
+        for original, content in self.meshes.items():
+            path = folder / (hashlib.sha256(content).hexdigest()[:16] + Path(original).suffix)
+            if not path.exists():
+                path.write_bytes(content)
+            local[original] = path
+        obstacles = [o.model_copy(update={"mesh": local[str(o.mesh)]}) if o.mesh is not None else o for o in self.space.scene.obstacles]
+        scene = self.space.scene.model_copy(update={"obstacles": obstacles})
+        self.context = (dataclasses.replace(self.space, scene=scene), self.experiment, Evaluator())
+
+
+def _assess_on_worker(candidate_id: int, values):
+    context = get_worker().plugins[PLUGIN_NAME].context
+    return assess_candidate(*context, candidate_id, values)
+
+
+class DaskExecutor:
+    """A Dask client: on a `LocalCluster` of `workers` processes on 127.0.0.1, or on `scheduler`."""
+
+    def __init__(self, space, experiment, workers: int, scheduler: str):
+        self.cluster = None
+        try:
+            if scheduler == "local":
+                self.cluster = LocalCluster(
+                    n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                    dashboard_address=None, silence_logs=logging.ERROR,
+                )
+                self.client = Client(self.cluster)
+            else:
+                self.client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as error:
+            raise UsageError(f"--scheduler: cannot reach the Dask scheduler '{scheduler}' ({error}); start one with 'dask scheduler'") from None
+        self.client.register_plugin(RunContextPlugin(space, experiment), name=PLUGIN_NAME)
+        self.token = uuid.uuid4().hex[:8]
+
+    def run(self, tasks):
+        futures = [
+            self.client.submit(_assess_on_worker, candidate_id, values, key=f"mss-candidate-{self.token}-{candidate_id}", retries=TASK_RETRIES, pure=False)
+            for candidate_id, values in tasks
+        ]
+        for future in as_completed(futures):
+            yield future.result()
+
+    def close(self):
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
