@@ -38,7 +38,7 @@ from .design_space import DesignSpace
 from .errors import RunDirError, UsageError
 from .experiment import load_experiment
 from .floorplan import MOVE_TOLERANCE, floorplan_png
-from .journal import STUDY_NAME, Candidate, Journal
+from .journal import STUDY_NAME, Candidate, Journal, default_storage
 from .objective import region_mask
 from .optimise import read_run_info
 from .outputs import json_bytes, summary
@@ -66,9 +66,8 @@ class RunView:
         return self.space.layout(candidate.values, baseline=candidate.id == 0)
 
 
-def _stored_meta(run_dir: Path) -> dict:
+def _stored_meta(run_dir: Path, url: str) -> dict:
     """The run's identity as its journal stores it; `RunDirError` if study.db is not a journal."""
-    url = f"sqlite:///{run_dir.resolve() / 'study.db'}"
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:
         study = optuna.load_study(study_name=STUDY_NAME, storage=url)
@@ -98,14 +97,15 @@ def open_run(run_dir) -> RunView:
     run = Run(experiment, scene, settings)  # as optimise builds it: the same space and optimiser, so the same meta
     space = run.space
     meta = run_meta(experiment, settings, space, run.optimiser)
-    stored = _stored_meta(run_dir)
+    storage = info.get("storage") or default_storage(run_dir)
+    stored = _stored_meta(run_dir, storage)
     if stored != meta:
         differing = ", ".join(sorted(k for k in set(stored) | set(meta) if stored.get(k) != meta.get(k)))
         raise RunDirError(
             f"{run_dir}: the experiment {experiment_path} or its scene changed since this run (differs in: {differing}); "
             "export needs them as they were when the run was made"
         )
-    candidates = Journal.in_run_dir(run_dir, meta).candidates()
+    candidates = Journal(storage, meta).candidates()
     return RunView(run_dir, experiment_path, experiment, scene, space, settings, candidates)
 
 

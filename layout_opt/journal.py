@@ -7,17 +7,20 @@ leaves it WAITING and it is simply re-run). Replaying the study gives every fini
 and the proposals still owed an evaluation, so a run killed at any moment resumes losing nothing.
 """
 
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import optuna
 import sqlalchemy
 from optuna.distributions import FloatDistribution
+from optuna.exceptions import UpdateFinishedTrialError
 from optuna.trial import TrialState, create_trial
 
 from .errors import RunDirError
 
 STUDY_NAME = "mss-layout"
+OPEN_ATTEMPTS = 5
 FINISHED = (TrialState.COMPLETE, TrialState.FAIL)
 VOLUME_KEYS = ("feasible_m3", "collision_infeasible_m3", "force_infeasible_m3")
 
@@ -44,31 +47,49 @@ class Candidate:
         return self.finished and not self.status.startswith("rejected")
 
 
+def default_storage(run_dir: Path) -> str:
+    """The journal's URL when none is given: SQLite in RUN_DIR/study.db."""
+    return f"sqlite:///{Path(run_dir).resolve() / 'study.db'}"
+
+
 class Journal:
     """Reads and appends candidates of one run; `meta` identifies the run's experiment."""
 
     def __init__(self, storage_url: str, meta: dict):
         optuna.logging.set_verbosity(optuna.logging.WARNING)
-        try:
-            self.storage = optuna.storages.RDBStorage(storage_url, engine_kwargs={"connect_args": {"timeout": 60}})
-            others = [name for name in optuna.get_all_study_names(self.storage) if name != STUDY_NAME]
-            if others and STUDY_NAME not in optuna.get_all_study_names(self.storage):
-                raise RunDirError(f"{storage_url}: holds other Optuna studies ({', '.join(others)}), not an mss-layout run; use a new RUN_DIR")
-            self.study = optuna.create_study(storage=self.storage, study_name=STUDY_NAME, direction="maximize", load_if_exists=True)
-            stored = self.study.user_attrs.get("meta")
-        except (sqlalchemy.exc.SQLAlchemyError, RuntimeError, ValueError) as error:
-            first_line = str(error).splitlines()[0]
-            raise RunDirError(f"{storage_url}: not a readable mss-layout journal ({first_line}); use a new RUN_DIR") from None
+        for attempt in range(OPEN_ATTEMPTS):
+            try:
+                stored = self._open(storage_url)
+                break
+            except (sqlalchemy.exc.SQLAlchemyError, RuntimeError, ValueError) as error:
+                racing = isinstance(error, sqlalchemy.exc.IntegrityError) or "already exists" in str(error)
+                if racing and attempt < OPEN_ATTEMPTS - 1:  # another driver created the schema at the same moment
+                    time.sleep(0.2 * (attempt + 1))
+                    continue
+                first_line = str(error).splitlines()[0]
+                raise RunDirError(f"{storage_url}: not a readable mss-layout journal ({first_line}); use a new RUN_DIR") from None
         if stored is None:
             self.study.set_user_attr("meta", meta)
         elif stored != meta:
             differing = sorted(k for k in set(stored) | set(meta) if stored.get(k) != meta.get(k))
             raise RunDirError(f"{storage_url}: the journal belongs to another run (differs in: {', '.join(differing)}); use a new RUN_DIR")
         self.axis_names = meta["axes"]
+        self.storage_url = storage_url
+
+    def _open(self, storage_url: str):
+        """Open (or create) the study; return the meta it holds (None if new)."""
+        sqlite = storage_url.startswith("sqlite")
+        engine = {"connect_args": {"timeout": 60}} if sqlite else {}
+        self.storage = optuna.storages.RDBStorage(storage_url, engine_kwargs=engine)
+        names = optuna.get_all_study_names(self.storage)
+        if names and STUDY_NAME not in names:
+            raise RunDirError(f"{storage_url}: holds other Optuna studies ({', '.join(names)}), not an mss-layout run; use a new RUN_DIR")
+        self.study = optuna.create_study(storage=self.storage, study_name=STUDY_NAME, direction="maximize", load_if_exists=True)
+        return self.study.user_attrs.get("meta")
 
     @classmethod
     def in_run_dir(cls, run_dir: Path, meta: dict) -> "Journal":
-        return cls(f"sqlite:///{Path(run_dir).resolve() / 'study.db'}", meta)
+        return cls(default_storage(run_dir), meta)
 
     def candidates(self) -> list[Candidate]:
         """Every journaled candidate in id order."""
@@ -103,13 +124,23 @@ class Journal:
             state = TrialState.FAIL
         self.study.add_trial(create_trial(state=state, params=params, distributions=distributions, user_attrs=attrs))
 
-    def finish(self, candidate: Candidate) -> None:
-        """Record an evaluated candidate: attributes first, the state last."""
+    def finish(self, candidate: Candidate) -> bool:
+        """Record an evaluated candidate: attributes first, the state last.
+
+        False (and nothing written) if another driver finished it first: each candidate is
+        journaled exactly once.
+        """
         trial_id = self.storage.get_trial_id_from_study_id_trial_number(self.study._study_id, candidate.id)
-        for key, value in self._result_attrs(candidate).items():
-            self.storage.set_trial_user_attr(trial_id, key, value)
-        value = candidate.volumes.get("feasible_m3", 0.0)
-        self.storage.set_trial_state_values(trial_id, TrialState.COMPLETE, [value])
+        try:
+            if self.storage.get_trial(trial_id).state.is_finished():
+                return False
+            for key, value in self._result_attrs(candidate).items():
+                self.storage.set_trial_user_attr(trial_id, key, value)
+            value = candidate.volumes.get("feasible_m3", 0.0)
+            self.storage.set_trial_state_values(trial_id, TrialState.COMPLETE, [value])
+        except UpdateFinishedTrialError:
+            return False
+        return True
 
     @staticmethod
     def _result_attrs(candidate: Candidate) -> dict:

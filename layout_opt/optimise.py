@@ -17,26 +17,30 @@ from .run import Run, RunSettings, best_candidate
 from .run_outputs import write_best, write_candidates_csv
 
 
+RUN_INFO = "run.json"
+
+
 def prepare_run_dir(run_dir: Path, resume: bool) -> None:
     """Refuse a non-empty RUN_DIR unless resuming; create it if missing."""
     if run_dir.exists() and not run_dir.is_dir():
         raise RunDirError(f"--out: '{run_dir}' exists and is not a folder; choose another path")
     if run_dir.is_dir() and any(run_dir.iterdir()) and not resume:
         raise RunDirError(f"--out: '{run_dir}' is not empty; pass --resume to continue that run, or choose a new folder")
-    if resume and run_dir.is_dir() and any(run_dir.iterdir()) and not (run_dir / "study.db").is_file():
-        raise RunDirError(f"--out: '{run_dir}' holds no study.db, so it is not a run folder of mss-layout; choose another path")
+    if resume and run_dir.is_dir() and any(run_dir.iterdir()) and not any((run_dir / n).is_file() for n in ("study.db", RUN_INFO)):
+        raise RunDirError(f"--out: '{run_dir}' holds no study.db or {RUN_INFO}, so it is not a run folder of mss-layout; choose another path")
     run_dir.mkdir(parents=True, exist_ok=True)
 
 
-RUN_INFO = "run.json"
+def write_run_info(run_dir: Path, experiment_path: Path, experiment, settings: RunSettings, storage: str | None) -> None:
+    """RUN_DIR/run.json: which experiment, scene and journal made the run (for export and review).
 
-
-def write_run_info(run_dir: Path, experiment_path: Path, experiment, settings: RunSettings) -> None:
-    """RUN_DIR/run.json: which experiment and scene made the run (for export and review)."""
+    `storage` is null for the default journal, RUN_DIR/study.db, so that a moved RUN_DIR works.
+    """
     info = {
         "experiment": str(Path(experiment_path).resolve()),
         "scene": str(experiment.scene),
         "settings": dataclasses.asdict(settings),
+        "storage": storage,
     }
     write_text_atomic(run_dir / RUN_INFO, json.dumps(info, indent=2) + "\n")
 
@@ -44,8 +48,8 @@ def write_run_info(run_dir: Path, experiment_path: Path, experiment, settings: R
 def read_run_info(run_dir: Path) -> dict:
     """The run.json of RUN_DIR; `RunDirError` if RUN_DIR is not a run folder."""
     path = Path(run_dir) / RUN_INFO
-    if not path.is_file() or not (Path(run_dir) / "study.db").is_file():
-        raise RunDirError(f"'{run_dir}' is not a run folder of mss-layout optimise (no {RUN_INFO} or study.db)")
+    if not path.is_file():
+        raise RunDirError(f"'{run_dir}' is not a run folder of mss-layout optimise (no {RUN_INFO})")
     try:
         return json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as error:
@@ -54,15 +58,15 @@ def read_run_info(run_dir: Path) -> dict:
 
 def optimise(
     experiment_path: Path, run_dir: Path, overrides: dict, resume: bool, console: Console,
-    record: bool = True, max_points: int = DEFAULT_MAX_POINTS,
+    record: bool = True, max_points: int = DEFAULT_MAX_POINTS, storage: str | None = None,
 ) -> int:
     experiment, scene = load_experiment(experiment_path)
     check_grid_size(scene.workspace, max_points, experiment.scene)
     settings = RunSettings(**(experiment.optimiser.model_dump() | overrides))
     run = Run(experiment, scene, settings)
     prepare_run_dir(run_dir, resume)
-    journal = run.open_journal(run_dir)
-    write_run_info(run_dir, experiment_path, experiment, settings)
+    journal = run.open_journal(run_dir, storage)
+    write_run_info(run_dir, experiment_path, experiment, settings, storage)
     recorder = Recorder(run_dir / RECORDING_NAME, scene, run.space, experiment, name=run_dir.name) if record else None
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     try:

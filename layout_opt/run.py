@@ -9,6 +9,7 @@ with their stored design), and ends with the candidates of an uninterrupted run.
 
 import hashlib
 import json
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,11 +19,13 @@ from .constraints import first_violation
 from .design_space import DesignSpace
 from .executors import make_executor
 from .errors import RunDirError
-from .journal import Candidate, Journal
+from .claims import Claims
+from .journal import STUDY_NAME, Candidate, Journal, default_storage
 from .optimisers import Told, make_optimiser
 from .optimisers.base import Optimiser
 
 PROPOSAL_CAP = 10  # a run stops after this many times `budget` proposals at most
+WAIT_S = 0.2  # s between looks at a journal another driver is writing
 
 
 @dataclass(frozen=True)
@@ -71,9 +74,10 @@ class Run:
         self.optimiser = make_optimiser(settings.method, self.space, settings.seed, settings.budget)
         self.on_finish = on_finish or (lambda candidate, best: None)
 
-    def open_journal(self, run_dir: Path) -> Journal:
-        """Create or reopen the journal in `run_dir` (which exists); refuse a foreign one."""
-        self.journal = Journal.in_run_dir(run_dir, run_meta(self.experiment, self.settings, self.space, self.optimiser))
+    def open_journal(self, run_dir: Path, storage: str | None = None) -> Journal:
+        """Create or reopen the journal (in `run_dir`, or at the database URL `storage`)."""
+        meta = run_meta(self.experiment, self.settings, self.space, self.optimiser)
+        self.journal = Journal(storage or default_storage(run_dir), meta)
         return self.journal
 
     def _proposals(self, generation: int, candidates: list[Candidate]) -> list[np.ndarray]:
@@ -110,27 +114,53 @@ class Run:
         return members
 
     def execute(self) -> list[Candidate]:
-        """Run (or resume) to the end; return every candidate."""
+        """Run (or resume) to the end; return every candidate.
+
+        Other drivers may share the journal: a generation is journaled by whoever claims it, a
+        candidate evaluated by whoever claims it, and a driver waits for the others' candidates
+        (taking over those whose driver is gone) before it proposes the next generation.
+        """
         executor = make_executor(self.space, self.experiment, self.settings.workers, self.settings.executor, self.settings.scheduler)
+        claims = Claims(self.journal.storage_url, STUDY_NAME)
         try:
             generation = 0
-            while members := self._journal_generation(generation, candidates := self.journal.candidates()):
-                best = best_candidate(candidates)
+            while members := self._claimed_generation(generation, claims):
+                known_best = best_candidate(self.journal.candidates())
                 for candidate in members:
                     if candidate.finished:
-                        self.on_finish(candidate, best)
-                pending = {c.id: c for c in members if not c.finished}
-                for candidate_id, assessment in executor.run([(c.id, c.values) for c in pending.values()]):
-                    candidate = pending[candidate_id]
-                    candidate.status, candidate.violation = self._status(candidate, assessment)
-                    candidate.volumes, candidate.duration_s = assessment.volumes, assessment.duration_s
-                    self.journal.finish(candidate)
-                    best = best_candidate([c for c in (best, candidate) if c is not None])
-                    self.on_finish(candidate, best)
+                        self.on_finish(candidate, known_best)
+                while pending := {c.id: c for c in self._members(generation) if not c.finished}:
+                    mine = {i: c for i, c in pending.items() if claims.claim(f"candidate:{i}")}
+                    if not mine:
+                        time.sleep(WAIT_S)  # the others' candidates are under way
+                        continue
+                    best = best_candidate(self.journal.candidates())
+                    for candidate_id, assessment in executor.run([(c.id, c.values) for c in mine.values()]):
+                        candidate = mine[candidate_id]
+                        candidate.status, candidate.violation = self._status(candidate, assessment)
+                        candidate.volumes, candidate.duration_s = assessment.volumes, assessment.duration_s
+                        if self.journal.finish(candidate):
+                            best = best_candidate([c for c in (best, candidate) if c is not None])
+                            self.on_finish(candidate, best)
+                        claims.release(f"candidate:{candidate_id}")
                 generation += 1
         finally:
             executor.close()
+            claims.close()
         return self.journal.candidates()
+
+    def _members(self, generation: int) -> list[Candidate]:
+        return [c for c in self.journal.candidates() if c.generation == generation]
+
+    def _claimed_generation(self, generation: int, claims: Claims) -> list[Candidate]:
+        """Journal generation `generation` under its claim (waiting for another driver's)."""
+        item = f"generation:{generation}"
+        while not claims.claim(item):
+            time.sleep(WAIT_S)
+        try:
+            return self._journal_generation(generation, self.journal.candidates())
+        finally:
+            claims.release(item)
 
     def _status(self, candidate: Candidate, assessment) -> tuple[str, float]:
         """The baseline is evaluated whatever it breaks, but counts as best only if it breaks nothing."""
@@ -141,11 +171,11 @@ class Run:
         return assessment.status, assessment.violation
 
 
-def run_to_end(experiment, scene, run_dir: Path, settings: RunSettings, on_finish=None) -> list[Candidate]:
+def run_to_end(experiment, scene, run_dir: Path, settings: RunSettings, on_finish=None, storage: str | None = None) -> list[Candidate]:
     """Run (or resume) the search of `experiment` in `run_dir`; return every candidate."""
     run = Run(experiment, scene, settings, on_finish)
     Path(run_dir).mkdir(parents=True, exist_ok=True)
-    run.open_journal(run_dir)
+    run.open_journal(run_dir, storage)
     return run.execute()
 
 

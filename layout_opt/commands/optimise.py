@@ -21,6 +21,7 @@ def register(sub):
     p.add_argument("--no-record", action="store_true", help="do not write RUN_DIR/recording.rrd (the rerun review recording)")
     p.add_argument("--executor", choices=("local", "dask"), default="local", help="where candidates run: local processes (default) or a Dask cluster")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address (tcp://host:8786), or 'local' for a LocalCluster of --workers processes")
+    p.add_argument("--storage", metavar="URL", help="journal database (default sqlite:///RUN_DIR/study.db); drivers given the same URL share the run, e.g. postgresql://host/db")
     p.add_argument("--max-points", type=int, default=DEFAULT_MAX_POINTS, help=f"refuse scenes with larger grids (default {DEFAULT_MAX_POINTS:,})")
     p.set_defaults(run=run)
 
@@ -37,4 +38,4 @@ def run(args, console: Console) -> int:
     if args.scheduler is not None and args.executor != "dask":
         raise UsageError("--scheduler: only with --executor dask")
     overrides = {k: getattr(args, k) for k in ("budget", "workers", "seed", "method", "executor", "scheduler") if getattr(args, k) is not None}
-    return optimise(args.experiment, args.out, overrides, args.resume, console, record=not args.no_record, max_points=args.max_points)
+    return optimise(args.experiment, args.out, overrides, args.resume, console, record=not args.no_record, max_points=args.max_points, storage=args.storage)
