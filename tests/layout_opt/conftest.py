@@ -14,6 +14,17 @@ SMALL_EXPERIMENT = {
     "optimiser": {"method": "cmaes", "budget": 12, "seed": 3, "workers": 1},
 }
 
+# An obstacle and a pulley moving, with rejections likely (floor, clearance): for review and export.
+MOVING_EXPERIMENT = {
+    "scene": "scene.yaml",
+    "search": {
+        "obstacles": {"block": {"x": [0.0, 5.5], "y": [1.0, 4.0], "yaw": [-1.5, 1.5]}},
+        "pulleys": {"p1": {"z": [3.3, 3.7]}},
+    },
+    "constraints": {"floor": {"min": [1.0, 0.0], "max": [5.5, 5.0]}, "clearance": 0.1},
+    "optimiser": {"method": "cmaes", "budget": 7, "seed": 0, "workers": 1},
+}
+
 
 def write_experiment(folder: Path, data: dict | None = None) -> Path:
     write_scene(folder)

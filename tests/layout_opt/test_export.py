@@ -12,17 +12,9 @@ from layout_opt.cli import main
 from layout_opt.export import MANIFEST, obstacle_change, open_run, pulley_change
 from mss.evaluate import evaluate
 from mss.scene import Pose, load_scene
+from tests.layout_opt.conftest import MOVING_EXPERIMENT as EXPERIMENT
 from tests.layout_opt.conftest import write_experiment
 
-EXPERIMENT = {
-    "scene": "scene.yaml",
-    "search": {
-        "obstacles": {"block": {"x": [0.0, 5.5], "y": [1.0, 4.0], "yaw": [-1.5, 1.5]}},
-        "pulleys": {"p1": {"z": [3.3, 3.7]}},
-    },
-    "constraints": {"floor": {"min": [1.0, 0.0], "max": [5.5, 5.0]}, "clearance": 0.1},
-    "optimiser": {"method": "cmaes", "budget": 7, "seed": 0, "workers": 1},
-}
 STEMS = ("collision_map", "force_map", "infeasible_map")
 
 

@@ -72,13 +72,21 @@ def test_mesh_frames_have_their_origin_at_the_floor_centre(scene):
         assert low[0] < 0 < high[0] and low[1] < 0 < high[1], obstacle.name
 
 
-def test_regenerating_gives_the_committed_bytes(tmp_path):
+def test_regenerating_gives_the_committed_scene(tmp_path):
+    """The script rebuilds the committed scene: the same YAML bytes and the same solids.
+
+    Mesh bytes are compared as geometry (volume, area, bounds), since another trimesh or
+    manifold3d version may triangulate the same solid differently.
+    """
     subprocess.run([sys.executable, str(GENERATOR), str(tmp_path)], check=True, capture_output=True)
     committed = sorted(p.relative_to(SCENE_FOLDER) for p in SCENE_FOLDER.rglob("*") if p.is_file())
     generated = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file())
     assert generated == committed
-    for relative in committed:
-        assert (tmp_path / relative).read_bytes() == (SCENE_FOLDER / relative).read_bytes(), relative
-    assert np.array_equal(
-        load_scene(tmp_path / "scene.yaml").mss.pulley_positions, load_scene(SCENE_FILE).mss.pulley_positions
-    )
+    assert (tmp_path / "scene.yaml").read_bytes() == SCENE_FILE.read_bytes()
+    for obstacle, regenerated in zip(load_scene(SCENE_FILE).obstacles, load_scene(tmp_path / "scene.yaml").obstacles):
+        if obstacle.kind != "mesh":
+            continue
+        old, new = obstacle.local_mesh(), regenerated.local_mesh()
+        assert new.volume == pytest.approx(old.volume, rel=1e-9), obstacle.name
+        assert new.area == pytest.approx(old.area, rel=1e-9), obstacle.name
+        np.testing.assert_allclose(new.bounds, old.bounds, atol=1e-9, err_msg=obstacle.name)
