@@ -3,8 +3,12 @@
 Rule (DESIGN.md): along each axis n = floor((max - min) / spacing + 1e-6) and the points are
 min + k * spacing, k = 0..n; points in meshgrid "ij" order, x slowest. A set's volume is the
 fraction of grid points in it times the box volume prod(max - min).
+
+The points of a grid are built once per grid (a small cache keyed on the axes) and handed out
+read-only: a layout search evaluates the same grid thousands of times.
 """
 
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -30,9 +34,8 @@ class WorkspaceGrid(NamedTuple):
 
     @property
     def points(self) -> np.ndarray:
-        """(N, 3) grid points in "ij" order, x slowest."""
-        mesh = np.meshgrid(*self.axes, indexing="ij")
-        return np.stack([m.ravel() for m in mesh], axis=1)
+        """(N, 3) grid points in "ij" order, x slowest (read-only, shared between calls)."""
+        return _grid_points(tuple(np.asarray(axis, dtype=float).tobytes() for axis in self.axes))
 
     @property
     def box_volume(self) -> float:
@@ -43,6 +46,15 @@ class WorkspaceGrid(NamedTuple):
         """[m^3] of the set of grid points where `mask` (N,) is true."""
         mask = np.asarray(mask, dtype=bool)
         return self.box_volume * float(mask.sum()) / mask.size
+
+
+@lru_cache(maxsize=8)
+def _grid_points(axes_bytes: tuple[bytes, bytes, bytes]) -> np.ndarray:
+    axes = [np.frombuffer(data, dtype=float) for data in axes_bytes]
+    mesh = np.meshgrid(*axes, indexing="ij")
+    points = np.stack([m.ravel() for m in mesh], axis=1)
+    points.flags.writeable = False
+    return points
 
 
 def grid_counts(box_min, box_max, spacing) -> np.ndarray:

@@ -30,15 +30,36 @@ def coupling_from_platform(platform_points, coupling_offset: float) -> np.ndarra
     return np.asarray(platform_points, dtype=float) - np.array([0.0, 0.0, coupling_offset])
 
 
+class Cables(NamedTuple):
+    """Straight cables from D to each pulley: what the feasibility checks need."""
+
+    lengths: np.ndarray  # (N, m) [m], |P_i - D|
+    directions: np.ndarray  # (N, m, 3) unit u_i = (P_i - D) / l_i, NaN where D is on the pulley
+
+
+def cables(pulleys, points) -> Cables:
+    """Cable lengths and unit directions for every point D (N, 3), without the joint angles.
+
+    Computed cable-major, (3, m, N) underneath: `directions` is a transposed view of that
+    block, so `directions.transpose(2, 1, 0)` (what `mss.tension` reads) is contiguous.
+    """
+    pulleys = np.asarray(pulleys, dtype=float)
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    columns = np.ascontiguousarray(points.T)  # (3, N)
+    vectors = pulleys.T[:, :, None] - columns[:, None, :]  # (3, m, N)
+    lengths = np.sqrt(vectors[0] * vectors[0] + vectors[1] * vectors[1] + vectors[2] * vectors[2])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        np.divide(vectors, lengths, out=vectors)
+    vectors[:, lengths < ON_PULLEY_TOLERANCE] = np.nan
+    return Cables(lengths.T, vectors.transpose(2, 1, 0))
+
+
 def cable_geometry(pulleys, points) -> CableGeometry:
     """Cable lengths, unit directions and joint angles for every point D (N, 3)."""
     pulleys = np.asarray(pulleys, dtype=float)
     points = np.atleast_2d(np.asarray(points, dtype=float))
+    lengths, directions = cables(pulleys, points)
     vectors = pulleys[None, :, :] - points[:, None, :]
-    lengths = np.linalg.norm(vectors, axis=2)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        directions = vectors / lengths[..., None]
-    directions[lengths < ON_PULLEY_TOLERANCE] = np.nan
     azimuth = np.arctan2(vectors[..., 1], vectors[..., 0])
     inclination = np.arctan2(vectors[..., 2], np.hypot(vectors[..., 0], vectors[..., 1]))
     return CableGeometry(lengths, directions, azimuth, inclination)

@@ -121,6 +121,12 @@ def _empty_result(n_points: int) -> TensionResult:
     )
 
 
+def _result(margin: np.ndarray, line: np.ndarray, m: int) -> TensionResult:
+    """A result from finite margins (N,) and limiting lines (as in `_store`) of every point."""
+    bound, cable = np.divmod(line, m)
+    return TensionResult(margin, cable, bound.astype(np.int8))
+
+
 def _store(result: TensionResult, where, margin, line, m: int) -> None:
     """Write margins and limiting lines (0..m-1 lower bounds, m..2m-1 upper bounds)."""
     finite = np.isfinite(margin)
@@ -152,6 +158,8 @@ def _fast_margin(u: np.ndarray, f_min: float, f_max: float, f_z: float) -> Tensi
             else:
                 margin, line = _null_line_margin(f_p, null, f_min, f_max)
         closed = volume > VOLUME_TOL
+        if closed.all():  # the usual case: no LP, no masked copies
+            return _result(margin, line, m)
         _store(result, closed, margin[closed], line[closed], m)
         rest = np.flatnonzero(~closed)
     rest = rest[np.isfinite(u[rest]).all(axis=(1, 2))]
@@ -203,16 +211,24 @@ def _null_line_margin(f_p: np.ndarray, null: np.ndarray, f_min: float, f_max: fl
     sign = np.copysign(1.0, null)  # +1: the rising line is the f_min slack
     excess = (f_p - (f_max + f_min) / 2) * sign
     slope = np.maximum(np.abs(null), 1e-300)
-    a_rise, a_fall = slope[:, None], slope[None, :]  # pair (i rising, k falling): (m, m, N)
-    drop = (excess[:, None] * a_fall - excess[None, :] * a_rise) / (a_rise + a_fall)
-    drop = drop.reshape(m * m, n_points)
-    best = drop.argmin(axis=0)
-    i, k = np.divmod(best, m)
+    # Pair (i, k) and its mirror (k, i) drop by d and -d: only unordered pairs are needed, and
+    # a pair of one cable's own two lines drops by 0 (the bound t <= half).
+    pairs = list(combinations(range(m), 2))
+    signed = np.empty((len(pairs), n_points))
+    for row, (i, k) in enumerate(pairs):
+        np.divide(excess[i] * slope[k] - excess[k] * slope[i], slope[i] + slope[k], out=signed[row])
+    best = np.abs(signed).argmax(axis=0)
     points = np.arange(n_points)
-    rise_limits = slope[k, points] >= slope[i, points]
-    cable = np.where(rise_limits, i, k)
-    upper_binds = np.where(rise_limits, sign[i, points] < 0, sign[k, points] > 0)
-    return (f_max - f_min) / 2 + drop[best, points], upper_binds * m + cable
+    d = np.take(signed, best * n_points + points)
+    first, second = np.take(np.array(pairs).T, best, axis=1)
+    # d > 0: (second rising, first falling) is the lower crossing; else (first rising, second falling)
+    positive = d > 0
+    rise = np.where(positive, second, first) * n_points + points
+    fall = np.where(positive, first, second) * n_points + points
+    rise_limits = np.take(slope, fall) >= np.take(slope, rise)
+    line = np.where(rise_limits, rise, fall)  # flat index of the limiting cable's (i, k)
+    upper_binds = np.take(sign, line) * np.where(rise_limits, -1.0, 1.0) > 0
+    return (f_max - f_min) / 2 - np.abs(d), upper_binds * m + line // n_points
 
 
 def _batched_lp_margin(u: np.ndarray, f_min: float, f_max: float, f_z: float):
