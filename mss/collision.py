@@ -12,23 +12,39 @@ per-mesh structures are built once per mesh and reused for every pose. Parts are
 order and a point leaves the queue at its first colliding part. No Python loop over points, except
 over the few "undecided" points, which get exactly the FCL query the reference makes.
 
+Culling, the same for every obstacle: the points are grouped once per point set into small
+spatial blocks (a ball of radius b around each block's centre holds its points). A part of D can
+touch the obstacle only if it meets the obstacle's body-frame bounding box grown by the part's
+radius; a block is dropped when the same part placed at the block's centre misses the box grown
+by b more (the part at any point of the block lies within b of it). Only the points of the
+surviving blocks are looked at, so the cost follows the obstacle's shadow, not the grid.
+
 Primitives (box, cylinder, sphere), analytic in float64:
-- The signed distance to a box or cylinder is closed form and convex, so along a segment D -> F
-  (F the pulley or E) it is a convex function of s in [0, 1]. Segments that miss the primitive's
-  bounding box grown by the radius are free. For the rest a vectorised golden-section search
-  brackets the minimum; with Lipschitz constant |F - D| it gives a certified lower bound (free if
-  above r + PAD) and, evaluated on the inner stretch [r, l - r] from D, an upper bound (collides if
-  below r - PAD). The flat-ended cylinder of radius r contains the capsule of the inner stretch
-  and lies in the capsule of the whole segment, so both verdicts hold for the exact part. For a
-  sphere obstacle the minimum is closed form.
+- A segment D -> F (F the pulley or E) missing the bounding box grown by r + PAD is free; one
+  whose axis passes through the solid shrunk by PAD (a box, or the box inscribed in a cylinder)
+  collides. The signed distance to a box or cylinder is closed form and convex, so along the
+  segment it is a convex function of s in [0, 1]: for the rest a vectorised golden-section
+  search brackets the minimum; with Lipschitz constant |F - D| it gives a certified lower bound
+  (free if above r + PAD) and, evaluated on the inner stretch [r, l - r] from D, an upper bound
+  (collides if below r - PAD). The flat-ended cylinder of radius r contains the capsule of the
+  inner stretch and lies in the capsule of the whole segment, so both verdicts hold for the
+  exact part. For a sphere obstacle the minimum is closed form.
 - Platform: signed distance of D against r_platform +- PAD.
 - Undecided (within PAD of the boundary, or where only the flat cylinder ends are near the
   obstacle) -> FCL.
 
 Meshes (closed surfaces), embree rays (float32) made conservative:
-- D inside the mesh (`mesh_contains_body`, the reference's own test) -> every part collides.
-- A ray from D along each segment hitting the surface at guard < t < l - guard: the axis crosses
-  the surface, a certain collision (this also covers a pulley inside the mesh).
+- Sides: a voxel grid per mesh, built once, whose cells near the surface are marked (the near
+  set below); every unmarked cell lies wholly inside or wholly outside, decided per connected
+  component by the reference's own `mesh_contains_body` at one cell centre. D in an inside cell
+  collides with every part (cable 0 first). D inside the mesh but in a marked cell is caught by
+  cable 0's crossing ray (below), unless the pulley is inside as well; a pulley inside the mesh
+  makes its cable collide for every D (the cable crosses the surface, or D is inside), so with
+  pulley i the lowest such, every point not decided by the parts before cable i gets cable i.
+- A ray along the axis of each segment from RAY_GUARD before D to RAY_GUARD past its far end
+  that meets the surface: the axis comes within float32 error (~1e-6 m) of the surface, so the
+  part touches the obstacle, or would if D moved by about RAY_GUARD. This also settles D lying on
+  a face, the commonest FCL case before.
 - Shell: every triangle T is grown to a hexagonal prism (its edges pushed out by R in its plane,
   corners bevelled, +-R along the normal), R = part radius + SHELL_PAD. A prism contains T + ball(R)
   and lies within sqrt(3) R of T. A segment that comes within r of the surface passes through the
@@ -41,15 +57,21 @@ Meshes (closed surfaces), embree rays (float32) made conservative:
   to FCL where D is within r_platform + SHELL_PAD of the surface, and is free elsewhere.
 
 Exact: whatever FCL says for undecided points (the reference's query), the analytic verdicts for
-primitives (certified to PAD = 1e-5 m), the mesh verdicts except within about SHELL_PAD = 1e-4 m
-of the surface, where embree's float32 could matter; the design keeps every such point on the FCL
-side. Valid for body-frame coordinates up to ~100 m (float32 error ~1e-5 m there).
+primitives (certified to PAD = 1e-5 m), the mesh verdicts except within about RAY_GUARD = 1e-5 m
+of a contact boundary (crossing rays) and SHELL_PAD = 1e-4 m of the surface (shell rays), where
+embree's float32 could matter; the design keeps every such point on the FCL side. Valid for
+body-frame coordinates up to ~100 m (embree works relative to each mesh's bounding-box centre).
 """
 
 import math
+import weakref
+from collections import OrderedDict
+from typing import NamedTuple
 
 import numpy as np
 import trimesh
+from embreex import rtcore_scene
+from embreex.mesh_construction import TriangleMesh
 from scipy import ndimage
 
 from .collision_reference import (
@@ -71,36 +93,33 @@ __all__ = ["CollisionResult", "collisions", "collisions_reference", "obstacle_co
 PAD = 1e-5  # [m] band around an analytic verdict that is left to FCL
 SHELL_PAD = 1e-4  # [m] growth of the mesh shell beyond the part radius (embree is float32)
 NEAR_MARGIN = 1e-3  # [m] the near set reaches this far beyond the shell prisms
-RAY_GUARD = 1e-5  # [m] (plus 1e-6 per metre of segment) a crossing this close to an end is left to FCL
+RAY_GUARD = 1e-5  # [m] (plus 1e-6 per metre of segment) the rays reach this far past the segment ends
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 GOLDEN_MAX_ITERATIONS = 60
 GOLDEN_CHECK_EVERY = 4
 NEAR_GRID_MAX_CELLS = 20_000_000
 NEAR_GRID_MAX_SAMPLES = 5_000_000
+POINTS_PER_BLOCK = 8  # culling blocks: about this many points each
+SIDE_OUTSIDE, SIDE_INSIDE, SIDE_NEAR = 0, 1, 2
 
 
 def collisions(scene, points) -> CollisionResult:
     """Collision at each position of D in `points` (N, 3) [m] with the scene's obstacles."""
-    points = as_points(points)
-    table = np.full((len(points), len(scene.obstacles)), -1, dtype=np.int64)
+    point_set = PointSet(as_points(points), scene.mss)
+    table = np.full((len(point_set.rows), len(scene.obstacles)), -1, dtype=np.int64)
     for j, obstacle in enumerate(scene.obstacles):
-        table[:, j] = obstacle_collisions(obstacle, scene.mss, points)
+        table[:, j] = point_set.obstacle_column(obstacle)
     return combine_obstacle_parts(table)
 
 
 def obstacle_collisions(obstacle, mss, points) -> np.ndarray:
-    """(N,) int: the lowest part of `mss` that touches `obstacle` for D at `points`, or -1."""
-    points = as_points(points)
-    checker = _MeshChecker(obstacle, mss) if obstacle.kind == "mesh" else _PrimitiveChecker(obstacle, mss)
-    result = np.full(len(points), -1, dtype=np.int64)
-    pending = checker.prefilter(points, result)
-    for part in collision_parts(mss):
-        if len(pending) == 0:
-            break
-        hit = checker.part_hits(part, points, pending)
-        result[pending[hit]] = part.index
-        pending = pending[~hit]
-    return result
+    """(N,) int: the lowest part of `mss` that touches `obstacle` for D at `points`, or -1.
+
+    `points` may be a `PointSet` of `mss` (what `collisions` shares between obstacles).
+    """
+    if not isinstance(points, PointSet):
+        points = PointSet(as_points(points), mss)
+    return points.obstacle_column(obstacle)
 
 
 # Points are held as columns (3, K) inside this module: numpy is ~10x faster on them than on
@@ -115,15 +134,128 @@ def _dot(first, second):
     return first[0] * second[0] + first[1] * second[1] + first[2] * second[2]
 
 
-class _Checker:
-    """One obstacle against the parts, for the points still pending (index arrays).
+# --- the point set: columns, blocks and cables, shared by every obstacle --------------------
 
-    Subclasses set `centre` (3,) and `bound` [m], a ball in the body frame holding the obstacle,
-    and implement `decide(part, points, indices, start)` for the points that survive `cull`.
+
+class Blocks(NamedTuple):
+    """Points grouped into small boxes: `order[starts[b]:starts[b + 1]]` are block b's points."""
+
+    order: np.ndarray  # (N,) point indices, block by block
+    starts: np.ndarray  # (B + 1,) offsets into order
+    centres: np.ndarray  # (3, B) [m] centre of each block's bounding box (lab frame)
+    radii: np.ndarray  # (B,) [m] half diagonal of that box: every point is this close to the centre
+
+    def points(self, mask) -> np.ndarray:
+        """Indices of the points of the blocks where `mask` (B,) is true."""
+        chosen = np.flatnonzero(mask)
+        if len(chosen) == len(self.radii):
+            return self.order
+        first = self.starts[chosen]
+        counts = self.starts[chosen + 1] - first
+        total = int(counts.sum())
+        if total == 0:
+            return np.zeros(0, dtype=np.int64)
+        offsets = np.repeat(first - (np.cumsum(counts) - counts), counts) + np.arange(total)
+        return self.order[offsets]
+
+
+def point_blocks(columns: np.ndarray, per_block: int = POINTS_PER_BLOCK) -> Blocks:
+    """Group points (3, N) into cubic cells holding about `per_block` points each (flat axes
+    get one layer of cells)."""
+    n = columns.shape[1]
+    if n == 0:
+        return Blocks(np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros((3, 0)), np.zeros(0))
+    low, high = columns.min(axis=1), columns.max(axis=1)
+    extent = high - low
+    spread = extent > 1e-12 * max(1.0, float(np.abs(columns).max()))
+    if spread.any():
+        edge = (np.prod(extent[spread]) * per_block / n) ** (1.0 / spread.sum())
+    else:
+        edge = 1.0
+    cells = np.where(spread, np.floor(extent / edge).astype(np.int64) + 1, 1)
+    index = np.where(spread[:, None], np.minimum(((columns - low[:, None]) / edge).astype(np.int64), cells[:, None] - 1), 0)
+    key = (index[0] * cells[1] + index[1]) * cells[2] + index[2]
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    starts = np.flatnonzero(np.r_[True, sorted_key[1:] != sorted_key[:-1]])
+    ordered = columns[:, order]
+    block_low = np.minimum.reduceat(ordered, starts, axis=1)
+    block_high = np.maximum.reduceat(ordered, starts, axis=1)
+    radii = _norm(block_high - block_low) / 2 * (1 + 1e-12) + 1e-12
+    return Blocks(order, np.r_[starts, n], (block_low + block_high) / 2, radii)
+
+
+_LAYOUTS: "OrderedDict[int, tuple]" = OrderedDict()
+_LAYOUTS_SIZE = 8
+
+
+def _layout(points: np.ndarray) -> tuple[np.ndarray, Blocks]:
+    """(columns (3, N), blocks) of `points`; kept for read-only arrays (the shared grid points),
+    whose content cannot change under the same identity."""
+    if points.flags.writeable:
+        columns = np.ascontiguousarray(points.T)
+        return columns, point_blocks(columns)
+    key = id(points)
+    entry = _LAYOUTS.get(key)
+    if entry is None or entry[0]() is not points:
+        columns = np.ascontiguousarray(points.T)
+        entry = (weakref.ref(points), columns, point_blocks(columns))
+        _LAYOUTS[key] = entry
+        while len(_LAYOUTS) > _LAYOUTS_SIZE:
+            _LAYOUTS.popitem(last=False)
+    _LAYOUTS.move_to_end(key)
+    return entry[1], entry[2]
+
+
+class PointSet:
+    """Positions of D (N, 3) [m] with what every obstacle's check shares: the points as columns
+    and their culling blocks."""
+
+    def __init__(self, points: np.ndarray, mss):
+        self.rows = points
+        self.mss = mss
+        self.parts = collision_parts(mss)
+        self.columns, self.blocks = _layout(points)
+
+    def obstacle_column(self, obstacle) -> np.ndarray:
+        checker = _MeshChecker(obstacle, self.mss) if obstacle.kind == "mesh" else _PrimitiveChecker(obstacle, self.mss)
+        return checker.column(self)
+
+
+# --- per obstacle ------------------------------------------------------------------------------
+
+
+def _segment_box_interval(start, axis, half):
+    """[s0, s1] within [0, 1] where start + s axis (columns) lies in |x| <= half (s0 > s1: never).
+
+    `half` is (3,) or (3, K). A segment lying exactly on a face plane of the box counts as
+    missing it; the callers grow the box by PAD beyond anything that matters.
+    """
+    half = np.asarray(half, dtype=float)
+    half = half[:, None] if half.ndim == 1 else half
+    shape = np.broadcast_shapes(start.shape, axis.shape)[1:]
+    s0 = np.zeros(shape)
+    s1 = np.ones(shape)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        inverse = 1.0 / axis
+        for c in range(3):
+            t1 = (-half[c] - start[c]) * inverse[c]
+            t2 = (half[c] - start[c]) * inverse[c]
+            np.fmax(s0, np.fmin(t1, t2), out=s0)
+            np.fmin(s1, np.fmax(t1, t2), out=s1)
+    return s0, s1
+
+
+class _Checker:
+    """One obstacle against the parts of the MSS, for a `PointSet`.
+
+    Subclasses set the body-frame bounding box (`centre`, `half` (3,) [m]) and implement
+    `decide(part, points, indices, start, axis)` (body-frame D and, for a segment part, the
+    vector to its far end, columns (3, K)) for the points that survive the culling; `prepare` may settle points before the parts and limit the parts to check.
     """
 
     centre: np.ndarray
-    bound: float
+    half: np.ndarray
 
     def __init__(self, obstacle, mss):
         self.obstacle = obstacle
@@ -132,60 +264,57 @@ class _Checker:
         transform = obstacle.transform
         self.rotation, self.translation = transform[:3, :3], transform[:3, 3]
         self.rod_body = -self.rotation.T @ np.array([0.0, 0.0, mss.coupling_offset])  # E - D, body frame
+        self.pulleys_body = self.to_body(mss.pulley_positions.T)  # (3, m)
 
-    def to_body(self, points_rows) -> np.ndarray:
-        """Lab-frame points (K, 3) as body-frame columns (3, K)."""
-        return self.rotation.T @ (np.ascontiguousarray(points_rows.T) - self.translation[:, None])
+    def to_body(self, columns) -> np.ndarray:
+        """Lab-frame columns (3, K) in the body frame."""
+        return self.rotation.T @ (columns - self.translation[:, None])
 
-    def fcl_decide(self, part: Part, points: np.ndarray) -> np.ndarray:
-        """(K,) bool by the reference's per-pair FCL query; `points` (K, 3) lab frame."""
+    def fcl_decide(self, part: Part, rows: np.ndarray) -> np.ndarray:
+        """(K,) bool by the reference's per-pair FCL query; `rows` (K, 3) lab-frame D."""
         if self._fcl_object is None:
             self._fcl_object = fcl_obstacle(self.obstacle)
-        return np.array([part_collides(part, self.mss, point, self._fcl_object) for point in points], dtype=bool)
+        return np.array([part_collides(part, self.mss, point, self._fcl_object) for point in rows], dtype=bool)
 
-    def prefilter(self, points, result) -> np.ndarray:
-        """Settle what can be settled for all parts at once; return the pending point indices."""
-        self.body = self.to_body(points)
-        return np.arange(len(points))
+    def prepare(self, points: "PointSet", result: np.ndarray, centres: np.ndarray) -> int:
+        """Settle what can be settled before the parts; return how many parts to check."""
+        return len(points.parts)
 
-    def far_end(self, part: Part, start: np.ndarray) -> np.ndarray:
-        """(3, K) body-frame far end (pulley or E) of a segment part for body-frame D `start`."""
-        if part.kind == "cable":
-            return np.broadcast_to(self.to_body(part.pulley[None]), start.shape)
-        return start + self.rod_body[:, None]
+    def column(self, points: "PointSet") -> np.ndarray:
+        result = np.full(len(points.rows), -1, dtype=np.int64)
+        if len(result) == 0:
+            return result
+        centres = self.to_body(points.blocks.centres) - self.centre[:, None]  # block centres, box frame
+        limit = self.prepare(points, result, centres)
+        for part in points.parts[:limit]:
+            indices = points.blocks.points(self._block_mask(part, centres, points.blocks.radii))
+            indices = indices[result[indices] < 0]
+            if len(indices) == 0:
+                continue
+            start = self.to_body(np.take(points.columns, indices, axis=1))
+            if part.kind == "platform":
+                axis = None
+            elif part.kind == "cable":
+                axis = self.pulleys_body[:, part.index : part.index + 1] - start
+            else:
+                axis = np.broadcast_to(self.rod_body[:, None], start.shape)
+            hit = self.decide(part, points, indices, start, axis)
+            result[indices[hit]] = part.index
+        if limit < len(points.parts):
+            result[result < 0] = limit  # cable `limit` has its pulley inside the obstacle
+        return result
 
-    def part_hits(self, part: Part, points, pending) -> np.ndarray:
-        """(len(pending),) bool: `part` touches the obstacle for D at points[pending]."""
-        hit = np.zeros(len(pending), dtype=bool)
-        start = np.take(self.body, pending, axis=1)
-        rows = self.cull(part, start)
-        if len(rows):
-            hit[rows] = self.decide(part, points, pending[rows], np.take(start, rows, axis=1))
-        return hit
-
-    def cull(self, part: Part, start: np.ndarray) -> np.ndarray:
-        """Columns of `start` (body D) whose part may come within its radius of the bound ball.
-
-        The dropped ones are certainly free of this obstacle for this part.
-        """
-        reach = self.bound + part.radius + SHELL_PAD
-        offset = start - self.centre[:, None]
-        distance2 = _dot(offset, offset)
+    def _block_mask(self, part: Part, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+        """(B,) bool: blocks some point of which may bring `part` within reach of the box."""
+        reach = self.half[:, None] + (part.radius + SHELL_PAD + radii)[None, :]
         if part.kind == "platform":
-            return np.flatnonzero(distance2 <= reach**2)
-        if part.kind == "rod":  # |D - c| <= reach + |E - D| is necessary
-            return np.flatnonzero(distance2 <= (reach + np.linalg.norm(self.rod_body)) ** 2)
-        # cable: distance from the centre to the segment pulley -> D
-        pulley = self.to_body(part.pulley[None])[:, 0]
-        to_centre = self.centre - pulley
-        axis = start - pulley[:, None]
-        along = to_centre @ axis
-        length2 = _dot(axis, axis)
-        centre2 = to_centre @ to_centre
-        with np.errstate(divide="ignore", invalid="ignore"):
-            middle = centre2 - along**2 / length2
-        segment2 = np.where(along <= 0, centre2, np.where(along >= length2, distance2, middle))
-        return np.flatnonzero(segment2 <= reach**2)
+            return (np.abs(centres) <= reach).all(axis=0)
+        if part.kind == "rod":
+            s0, s1 = _segment_box_interval(centres, self.rod_body[:, None], reach)
+        else:
+            pulley = self.pulleys_body[:, part.index] - self.centre
+            s0, s1 = _segment_box_interval(pulley[:, None], centres - pulley[:, None], reach)
+        return s0 <= s1
 
 
 class _PrimitiveChecker(_Checker):
@@ -195,34 +324,34 @@ class _PrimitiveChecker(_Checker):
         self.centre = np.zeros(3)
         if kind == "box":
             self.half = np.array(obstacle.box, dtype=float) / 2
+            self.core = self.half - PAD
             self.signed_distance = lambda p: _box_signed_distance(p, self.half)
         elif kind == "cylinder":
             radius, half_length = obstacle.cylinder.radius, obstacle.cylinder.length / 2
             self.half = np.array([radius, radius, half_length])
+            self.core = np.array([radius / math.sqrt(2.0), radius / math.sqrt(2.0), half_length]) - PAD
             self.signed_distance = lambda p: _cylinder_signed_distance(p, radius, half_length)
         else:
             radius = obstacle.sphere.radius
             self.half = np.full(3, radius)
+            self.core = None
             self.signed_distance = lambda p: _norm(p) - radius
-        self.bound = obstacle.sphere.radius if kind == "sphere" else float(np.linalg.norm(self.half))
 
-    def decide(self, part: Part, points, indices, start) -> np.ndarray:
+    def decide(self, part: Part, points, indices, start, axis) -> np.ndarray:
         radius = part.radius
         if part.kind == "platform":
             distance = self.signed_distance(start)
             hit, miss = distance < radius - PAD, distance > radius + PAD
         else:
-            hit, miss = self._segment_verdicts(start, self.far_end(part, start), radius)
+            hit, miss = self._segment_verdicts(start, axis, _norm(axis), radius)
         undecided = np.flatnonzero(~hit & ~miss)
         if len(undecided):
-            hit[undecided] = self.fcl_decide(part, points[indices[undecided]])
+            hit[undecided] = self.fcl_decide(part, points.rows[indices[undecided]])
         return hit
 
-    def _segment_verdicts(self, start, end, radius):
-        """(hit, miss) certain verdicts for flat cylinders of `radius` from start to end (body)."""
+    def _segment_verdicts(self, start, axis, length, radius):
+        """(hit, miss) certain verdicts for flat cylinders of `radius` from start along axis (body)."""
         n = start.shape[1]
-        axis = end - start
-        length = _norm(axis)
         inner = length > 2 * radius
         safe = np.where(length > 0, length, 1.0)
         inner_lo = np.where(inner, radius / safe, 1.0)
@@ -238,7 +367,9 @@ class _PrimitiveChecker(_Checker):
         s0, s1 = _segment_box_interval(start, axis, self.half + radius + PAD)
         near = s0 <= s1
         miss[~near] = True
-        rows = np.flatnonzero(near)
+        c0, c1 = _segment_box_interval(start, axis, np.maximum(self.core, 0.0))
+        hit[near & (c0 <= c1) & (length > MIN_SEGMENT_LENGTH)] = True  # the axis runs through the solid
+        rows = np.flatnonzero(near & ~hit)
         if len(rows):
             take = lambda array: np.take(array, rows, axis=-1)  # noqa: E731
             sub_hit, sub_miss = _golden_verdicts(
@@ -263,24 +394,6 @@ def _cylinder_signed_distance(points, radius, half_length):
     axial = np.abs(points[2]) - half_length
     outside = np.hypot(np.maximum(radial, 0.0), np.maximum(axial, 0.0))
     return outside + np.minimum(np.maximum(radial, axial), 0.0)
-
-
-def _segment_box_interval(start, axis, half):
-    """[s0, s1] within [0, 1] where start + s axis (columns) lies in |x| <= half (s0 > s1: never).
-
-    A segment lying exactly on a face plane of the box counts as missing it; the callers grow
-    the box by PAD beyond anything that matters.
-    """
-    s0 = np.zeros(start.shape[1])
-    s1 = np.ones(start.shape[1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inverse = 1.0 / axis
-        for c in range(3):
-            t1 = (-half[c] - start[c]) * inverse[c]
-            t2 = (half[c] - start[c]) * inverse[c]
-            np.fmax(s0, np.fmin(t1, t2), out=s0)
-            np.fmin(s1, np.fmax(t1, t2), out=s1)
-    return s0, s1
 
 
 def _golden_verdicts(signed_distance, start, axis, length, s0, s1, radius, inner_lo, inner_hi, inner):
@@ -335,9 +448,9 @@ class _MeshChecker(_Checker):
         self.mesh = obstacle.local_mesh()
         self.cache = mesh_cache(self.mesh)
         low, high = self.mesh.bounds
-        self.low, self.high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
-        self.centre = (self.low + self.high) / 2
-        self.bound = float(np.linalg.norm(self.high - self.low) / 2)
+        low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+        self.centre = (low + high) / 2
+        self.half = (high - low) / 2
         shell_radii = [part.radius + SHELL_PAD for part in collision_parts(mss) if part.kind != "platform"]
         # every point of a shell prism is within sqrt(3) R of the surface
         self.segment_near_distance = math.sqrt(3.0) * max(shell_radii) + NEAR_MARGIN
@@ -346,92 +459,138 @@ class _MeshChecker(_Checker):
     def near(self, distance, columns) -> np.ndarray:
         return _near_mask(self.mesh, self.cache, distance, columns)
 
-    def prefilter(self, points, result) -> np.ndarray:
-        """D inside the mesh: every part collides (cable 0 first); the rest stay pending."""
-        super().prefilter(points, result)
-        body = self.body
-        in_box = np.flatnonzero(
-            (body[0] >= self.low[0]) & (body[0] <= self.high[0]) & (body[1] >= self.low[1])
-            & (body[1] <= self.high[1]) & (body[2] >= self.low[2]) & (body[2] <= self.high[2])
-        )
-        inside = np.zeros(len(points), dtype=bool)
-        inside[in_box] = mesh_contains_body(self.mesh, np.take(body, in_box, axis=1).T)
-        result[inside] = 0
-        return np.flatnonzero(~inside)
+    def prepare(self, points, result, centres) -> int:
+        """D in an inside cell: every part collides (cable 0 first). A pulley inside the mesh:
+        its cable collides wherever no lower part does (returns that cable's index)."""
+        inside_pulleys = np.flatnonzero(mesh_contains_body(self.mesh, self.pulleys_body.T))
+        limit = int(inside_pulleys[0]) if len(inside_pulleys) else len(points.parts)
+        if limit == 0:
+            return 0
+        blocks = (np.abs(centres) <= self.half[:, None] + points.blocks.radii[None, :]).all(axis=0)
+        indices = points.blocks.points(blocks)
+        start = self.to_body(np.take(points.columns, indices, axis=1))
+        in_box = np.flatnonzero((np.abs(start - self.centre[:, None]) <= self.half[:, None]).all(axis=0))
+        side = _side(self.mesh, self.cache, self.platform_near_distance, np.take(start, in_box, axis=1))
+        result[indices[in_box[side == SIDE_INSIDE]]] = 0
+        return limit
 
-    def decide(self, part: Part, points, indices, start) -> np.ndarray:
+    def decide(self, part: Part, points, indices, start, axis) -> np.ndarray:
         hit = np.zeros(len(indices), dtype=bool)
         if part.kind == "platform":
-            rows = np.flatnonzero(self.near(self.platform_near_distance, start))
+            reach = self.half[:, None] + self.platform_near_distance
+            near_box = np.flatnonzero((np.abs(start - self.centre[:, None]) <= reach).all(axis=0))
+            rows = near_box[self.near(self.platform_near_distance, np.take(start, near_box, axis=1))]
         else:
-            rows = self._segment_candidates(part, start, hit)
+            rows = self._segment_candidates(part, start, axis, hit)
         if len(rows):
-            hit[rows] = self.fcl_decide(part, points[indices[rows]])
+            hit[rows] = self.fcl_decide(part, points.rows[indices[rows]])
         return hit
 
-    def _segment_candidates(self, part, start, hit) -> np.ndarray:
+    def _segment_candidates(self, part, start, axis, hit) -> np.ndarray:
         """Mark certain hits in `hit`; return the columns that FCL must decide.
 
         The shell rays from D miss a segment that comes within its radius of the surface only
         if the whole segment lies in one prism; then both ends are in the near set.
         """
-        end = self.far_end(part, start)
-        axis = end - start
-        length = _norm(axis)
         shell_radius = part.radius + SHELL_PAD
-        s0, s1 = _segment_box_interval(start - self.centre[:, None], axis, (self.high - self.low) / 2 + shell_radius)
+        length = _norm(axis)
+        s0, s1 = _segment_box_interval(start - self.centre[:, None], axis, self.half + shell_radius)
         rays = np.flatnonzero((s0 <= s1) & (length > MIN_SEGMENT_LENGTH))
-        origins = np.take(start, rays, axis=1).T
-        directions = (np.take(axis, rays, axis=1) / length[rays]).T
-        crossing = _first_hit_distance(self.mesh, origins, directions)
-        guard = RAY_GUARD + 1e-6 * length[rays]
-        certain = (crossing > guard) & (crossing < length[rays] - guard)
-        hit[rays[certain]] = True
+        origins = np.take(start, rays, axis=1)
+        reach = np.take(length, rays)
+        directions = np.take(axis, rays, axis=1) / reach
+        guard = RAY_GUARD + 1e-6 * reach
+        crossing = _ray_scene(self.mesh, self.cache).any_hit(origins - guard * directions, directions, reach + 2 * guard)
+        hit[rays[crossing]] = True
         if part.kind == "cable":
             both_near = np.zeros(len(hit), dtype=bool)
-            if self.near(self.segment_near_distance, end[:, :1])[0]:  # the pulley is near the mesh
+            if self.near(self.segment_near_distance, self.pulleys_body[:, part.index : part.index + 1])[0]:
                 both_near = self.near(self.segment_near_distance, start)
         else:
-            both_near = self.near(self.segment_near_distance, start) & self.near(self.segment_near_distance, end)
+            both_near = self.near(self.segment_near_distance, start) & self.near(self.segment_near_distance, start + axis)
         undecided = both_near & ~hit
-        open_rays = ~certain & ~both_near[rays]
+        open_rays = ~crossing & ~both_near[rays]
         rest = rays[open_rays]
         if len(rest):
-            shell = _shell(self.mesh, self.cache, shell_radius)
-            entry = _first_hit_distance(shell, origins[open_rays], directions[open_rays], conservative=True)
-            undecided[rest[entry < length[rest] + RAY_GUARD]] = True
-        return np.flatnonzero(undecided)
+            shell = _shell_scene(self.mesh, self.cache, shell_radius)
+            entered = shell.any_hit(origins[:, open_rays], directions[:, open_rays], reach[open_rays] + guard[open_rays])
+            undecided[rest[entered]] = True
+        undecided = np.flatnonzero(undecided)
+        rays_undecided = undecided[length[undecided] > 4 * PAD]
+        if len(rays_undecided):
+            touched = _generator_hits(
+                _ray_scene(self.mesh, self.cache), np.take(start, rays_undecided, axis=1),
+                np.take(axis, rays_undecided, axis=1), length[rays_undecided], part.radius,
+            )
+            hit[rays_undecided[touched]] = True
+        return undecided[~hit[undecided]]
 
 
-def _first_hit_distance(mesh: trimesh.Trimesh, origins, directions, conservative=False) -> np.ndarray:
-    """(K,) distance along unit `directions` to the first triangle embree finds, inf if none.
+GENERATOR_LINES = 12  # lines on the cable's side tested by `_generator_hits`
 
-    embree picks the triangle in float32; the distance is that triangle's plane in float64. A ray
-    nearly parallel to the hit plane gets 0 when `conservative`, +inf otherwise.
+
+def _generator_hits(scene: "RayScene", start, axis, length, radius) -> np.ndarray:
+    """(K,) bool, certain: a line parallel to the axis at radius r - PAD inside the flat-ended
+    cylinder (start, start + axis, `radius`) meets the surface, so the cylinder touches it.
+
+    GENERATOR_LINES lines around the axis, each shortened by PAD at both ends, so embree's float32
+    error cannot move a hit outside the cylinder. Decides a grazing part that cuts into the
+    obstacle by more than radius (1 - cos(pi / lines)) (3.4% of r for 12 lines).
     """
-    distance = np.full(len(origins), np.inf)
-    if len(origins) == 0:
-        return distance
-    triangle = np.asarray(mesh.ray.intersects_first(origins, directions))
-    rows = np.flatnonzero(triangle >= 0)
-    if len(rows) == 0:
-        return distance
-    normal = mesh.face_normals[triangle[rows]]
-    corner = mesh.triangles[triangle[rows], 0]
-    along = np.einsum("ij,ij->i", directions[rows], normal)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.einsum("ij,ij->i", corner - origins[rows], normal) / along
-    grazing = np.abs(along) < 1e-9
-    t = np.where(grazing, 0.0 if conservative else np.inf, np.maximum(t, 0.0))
-    distance[rows] = t
-    return distance
+    direction = axis / length
+    helper = np.where(np.abs(direction[0]) < 0.9, 0.0, 1.0)  # e_x, or e_y when the axis is near x
+    first = (1 - helper) * np.stack([np.zeros_like(helper), direction[2], -direction[1]])  # d x e_x
+    first += helper * np.stack([-direction[2], np.zeros_like(helper), direction[0]])  # d x e_y
+    first /= _norm(first)
+    second = np.stack([
+        direction[1] * first[2] - direction[2] * first[1],
+        direction[2] * first[0] - direction[0] * first[2],
+        direction[0] * first[1] - direction[1] * first[0],
+    ])
+    angles = 2 * np.pi * np.arange(GENERATOR_LINES) / GENERATOR_LINES
+    offsets = (radius - PAD) * (np.cos(angles)[:, None, None] * first[None] + np.sin(angles)[:, None, None] * second[None])
+    origins = (start[None] + offsets + PAD * direction[None]).transpose(1, 0, 2).reshape(3, -1)
+    directions = np.broadcast_to(direction[:, None, :], (3, GENERATOR_LINES, direction.shape[1])).reshape(3, -1)
+    reach = np.broadcast_to(length - 2 * PAD, (GENERATOR_LINES, len(length))).reshape(-1)
+    return scene.any_hit(origins, directions, reach).reshape(GENERATOR_LINES, -1).any(axis=0)
 
 
-def _shell(mesh: trimesh.Trimesh, cache: dict, radius: float) -> trimesh.Trimesh:
-    """Triangle soup of the hexagonal prisms of every face grown by `radius` (cached per mesh)."""
+# --- per-mesh structures (built once per mesh, kept in `mesh_cache`) ----------------------------
+
+
+class RayScene:
+    """An embree scene of a triangle soup; float32 relative to its bounding-box centre."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray):
+        vertices = np.asarray(vertices, dtype=float)
+        self.origin = (vertices.min(axis=0) + vertices.max(axis=0)) / 2
+        self._vertices = np.ascontiguousarray(vertices - self.origin, dtype=np.float32)
+        self._faces = np.ascontiguousarray(faces, dtype=np.int32)
+        self.scene = rtcore_scene.EmbreeScene(robust=True)
+        TriangleMesh(scene=self.scene, vertices=self._vertices, indices=self._faces)
+
+    def any_hit(self, origins: np.ndarray, directions: np.ndarray, reach: np.ndarray) -> np.ndarray:
+        """(K,) bool: the ray from each origin (3, K) along each unit direction (3, K) meets a
+        triangle within `reach` (K,) [m]."""
+        if origins.shape[1] == 0:
+            return np.zeros(0, dtype=bool)
+        relative = np.ascontiguousarray((origins - self.origin[:, None]).T, dtype=np.float32)
+        unit = np.ascontiguousarray(directions.T, dtype=np.float32)
+        return self.scene.run(relative, unit, dists=np.ascontiguousarray(reach, dtype=np.float32), query="OCCLUDED") >= 0
+
+
+def _ray_scene(mesh: trimesh.Trimesh, cache: dict) -> RayScene:
+    if "rays" not in cache:
+        cache["rays"] = RayScene(mesh.vertices, mesh.faces)
+    return cache["rays"]
+
+
+def _shell_scene(mesh: trimesh.Trimesh, cache: dict, radius: float) -> RayScene:
+    """Embree scene of the hexagonal prisms of every face grown by `radius` (cached per mesh)."""
     key = ("shell", radius)
     if key not in cache:
-        cache[key] = shell_prisms(np.asarray(mesh.triangles), radius)
+        shell = shell_prisms(np.asarray(mesh.triangles), radius)
+        cache[key] = RayScene(shell.vertices, shell.faces)
     return cache[key]
 
 
@@ -468,19 +627,61 @@ def shell_prisms(triangles: np.ndarray, radius: float) -> trimesh.Trimesh:
     return trimesh.Trimesh(vertices.reshape(-1, 3), faces, process=False, validate=False)
 
 
+def _cells(grid_entry, points):
+    """Flat cell index of body-frame columns (3, N) in a voxel grid, -1 outside it."""
+    origin, pitch, grid = grid_entry[:3]
+    index = np.floor((points - origin[:, None]) / pitch).astype(np.int64)
+    shape = grid.shape
+    inside = (index[0] >= 0) & (index[0] < shape[0]) & (index[1] >= 0) & (index[1] < shape[1]) & (index[2] >= 0) & (index[2] < shape[2])
+    flat = (index[0] * shape[1] + index[1]) * shape[2] + index[2]
+    return np.where(inside, flat, -1)
+
+
 def _near_mask(mesh, cache, distance, points) -> np.ndarray:
     """(N,) bool, true for every body-frame column (3, N) within `distance` of the surface (a
     superset)."""
     key = ("near", distance)
     if key not in cache:
         cache[key] = near_grid(np.asarray(mesh.triangles), distance)
-    origin, pitch, grid = cache[key]
-    index = np.floor((points - origin[:, None]) / pitch).astype(np.int64)
-    shape = np.array(grid.shape)[:, None]
-    inside = np.flatnonzero(np.all((index >= 0) & (index < shape), axis=0))
-    near = np.zeros(points.shape[1], dtype=bool)
-    near[inside] = grid[tuple(np.take(index, inside, axis=1))]
-    return near
+    if points.shape[1] == 0:
+        return np.zeros(0, dtype=bool)
+    flat = _cells(cache[key], points)
+    near = np.take(cache[key][2].ravel(), np.maximum(flat, 0))
+    return near & (flat >= 0)
+
+
+def _side(mesh, cache, distance, points) -> np.ndarray:
+    """(N,) SIDE_INSIDE, SIDE_OUTSIDE or SIDE_NEAR (within `distance` of the surface, a superset)
+    for body-frame columns (3, N)."""
+    key = ("side", distance)
+    if key not in cache:
+        if ("near", distance) not in cache:
+            cache[("near", distance)] = near_grid(np.asarray(mesh.triangles), distance)
+        origin, pitch, near = cache[("near", distance)]
+        cache[key] = (origin, pitch, side_grid(mesh, origin, pitch, near))
+    if points.shape[1] == 0:
+        return np.zeros(0, dtype=np.uint8)
+    flat = _cells(cache[key], points)
+    side = np.take(cache[key][2].ravel(), np.maximum(flat, 0))
+    return np.where(flat >= 0, side, SIDE_OUTSIDE)
+
+
+def side_grid(mesh, origin, pitch, near) -> np.ndarray:
+    """uint8 voxel grid: SIDE_NEAR on the `near` cells, else the side of the mesh the cell is on.
+
+    A cell outside `near` holds no surface point, and neither does a box of such cells that
+    share faces, so each face-connected component lies on one side: decided by
+    `mesh_contains_body` at one cell centre of the component (far from the surface).
+    """
+    labels, count = ndimage.label(~near)
+    flat = labels.ravel()
+    _, first = np.unique(flat, return_index=True)  # label 0 (near cells) comes first
+    representatives = np.stack(np.unravel_index(first[1:], near.shape), axis=1)
+    centres = origin + (representatives + 0.5) * pitch
+    inside = np.r_[False, mesh_contains_body(mesh, centres)]
+    side = np.where(inside[labels], SIDE_INSIDE, SIDE_OUTSIDE).astype(np.uint8)
+    side[near] = SIDE_NEAR
+    return side
 
 
 def near_grid(triangles: np.ndarray, distance: float):

@@ -16,7 +16,7 @@ import numpy as np
 from .collision import CollisionResult, collisions, collisions_reference, obstacle_collisions
 from .collision_reference import combine_obstacle_parts
 from .grid import WorkspaceGrid, workspace_grid
-from .kinematics import cable_geometry, kinematic_ok
+from .kinematics import cables as cable_vectors, kinematic_ok
 from .scene import Scene
 from .tension import TensionResult, tension_margin, tension_margin_reference
 
@@ -129,7 +129,7 @@ def check_points(scene: Scene, points, method: Method = "fast", progress: Progre
     watch = _watch or _Stopwatch()
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     mss = scene.mss
-    cables = cable_geometry(mss.pulley_positions, points)
+    cables = cable_vectors(mss.pulley_positions, points)
     reachable = kinematic_ok(cables.lengths, mss.cable_length_limits)
     watch.lap("kinematics")
     n = len(points)
@@ -196,7 +196,7 @@ class Evaluator:
         grid = workspace_grid(scene.workspace)
         points = grid.points
         mss = scene.mss
-        cables = cable_geometry(mss.pulley_positions, points)
+        cables = cable_vectors(mss.pulley_positions, points)
         reachable = kinematic_ok(cables.lengths, mss.cable_length_limits)
         watch.lap("kinematics")
         grid_key = (scene.workspace.min, scene.workspace.max, scene.workspace.spacing)
