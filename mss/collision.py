@@ -64,7 +64,7 @@ body-frame coordinates up to ~100 m (embree works relative to each mesh's boundi
 """
 
 import math
-import weakref
+from functools import lru_cache
 from collections import OrderedDict
 from typing import NamedTuple
 
@@ -88,7 +88,7 @@ from .collision_reference import (
     part_collides,
 )
 
-__all__ = ["CollisionResult", "collisions", "collisions_reference", "obstacle_collisions"]
+__all__ = ["CollisionResult", "collisions", "collisions_reference", "combine_columns", "obstacle_collisions"]
 
 PAD = 1e-5  # [m] band around an analytic verdict that is left to FCL
 SHELL_PAD = 1e-4  # [m] growth of the mesh shell beyond the part radius (embree is float32)
@@ -101,15 +101,31 @@ NEAR_GRID_MAX_CELLS = 20_000_000
 NEAR_GRID_MAX_SAMPLES = 5_000_000
 POINTS_PER_BLOCK = 8  # culling blocks: about this many points each
 SIDE_OUTSIDE, SIDE_INSIDE, SIDE_NEAR = 0, 1, 2
+NO_PART = np.iinfo(np.int64).max
 
 
 def collisions(scene, points) -> CollisionResult:
     """Collision at each position of D in `points` (N, 3) [m] with the scene's obstacles."""
     point_set = PointSet(as_points(points), scene.mss)
-    table = np.full((len(point_set.rows), len(scene.obstacles)), -1, dtype=np.int64)
-    for j, obstacle in enumerate(scene.obstacles):
-        table[:, j] = point_set.obstacle_column(obstacle)
-    return combine_obstacle_parts(table)
+    return combine_columns([point_set.obstacle_column(obstacle) for obstacle in scene.obstacles], len(point_set.rows))
+
+
+def combine_columns(columns, n_points: int) -> CollisionResult:
+    """`combine_obstacle_parts` of the table whose columns are `columns` (each (N,) int, the
+    lowest colliding part per point or -1), without building the table: column by column."""
+    if not columns:
+        return combine_obstacle_parts(np.full((n_points, 0), -1, dtype=np.int64))
+    columns = [np.asarray(column, dtype=np.int64) for column in columns]
+    lowest = columns[0].view(np.uint64)  # -1 reads as the largest uint64, after every part
+    for column in columns[1:]:
+        lowest = np.minimum(lowest, column.view(np.uint64))
+    blocking_part = lowest.view(np.int64)
+    free = blocking_part < 0
+    blocking_obstacle = np.full(n_points, -1, dtype=np.int64)
+    for j in range(len(columns) - 1, -1, -1):  # the lowest obstacle written last
+        blocking_obstacle[(columns[j] == blocking_part) & ~free] = j
+    blocked = np.stack([column >= 0 for column in columns], axis=1)
+    return CollisionResult(free, blocked, blocking_part, blocking_obstacle)
 
 
 def obstacle_collisions(obstacle, mss, points) -> np.ndarray:
@@ -185,21 +201,31 @@ def point_blocks(columns: np.ndarray, per_block: int = POINTS_PER_BLOCK) -> Bloc
     return Blocks(order, np.r_[starts, n], (block_low + block_high) / 2, radii)
 
 
-_LAYOUTS: "OrderedDict[int, tuple]" = OrderedDict()
+_LAYOUTS: "OrderedDict[tuple, tuple]" = OrderedDict()
 _LAYOUTS_SIZE = 8
 
 
+def _frozen(array: np.ndarray) -> bool:
+    """No view of `array`'s memory can write to it (every base down the chain is read-only)."""
+    while isinstance(array, np.ndarray):
+        if array.flags.writeable:
+            return False
+        array = array.base
+    return array is None
+
+
 def _layout(points: np.ndarray) -> tuple[np.ndarray, Blocks]:
-    """(columns (3, N), blocks) of `points`; kept for read-only arrays (the shared grid points),
-    whose content cannot change under the same identity."""
-    if points.flags.writeable:
+    """(columns (3, N), blocks) of `points`; kept for frozen arrays (the shared grid points and
+    their views), whose content cannot change under the same memory. An entry holds the array,
+    so that memory stays its own while the entry lives."""
+    if not _frozen(points):
         columns = np.ascontiguousarray(points.T)
         return columns, point_blocks(columns)
-    key = id(points)
+    key = (points.__array_interface__["data"][0], points.shape, points.strides)
     entry = _LAYOUTS.get(key)
-    if entry is None or entry[0]() is not points:
+    if entry is None:
         columns = np.ascontiguousarray(points.T)
-        entry = (weakref.ref(points), columns, point_blocks(columns))
+        entry = (points, columns, point_blocks(columns))
         _LAYOUTS[key] = entry
         while len(_LAYOUTS) > _LAYOUTS_SIZE:
             _LAYOUTS.popitem(last=False)
@@ -250,8 +276,12 @@ class _Checker:
     """One obstacle against the parts of the MSS, for a `PointSet`.
 
     Subclasses set the body-frame bounding box (`centre`, `half` (3,) [m]) and implement
-    `decide(part, points, indices, start, axis)` (body-frame D and, for a segment part, the
-    vector to its far end, columns (3, K)) for the points that survive the culling; `prepare` may settle points before the parts and limit the parts to check.
+    `segment_verdicts(part_of, start, axis, radius)` for the segment parts (cables, rod) and
+    `platform_verdicts(start)`, each giving (certain hit, undecided) masks for body-frame D and
+    the vectors to the far ends (columns (3, K)) of the candidates that survive the culling. All
+    segment parts of an obstacle go through one pass (numpy's per-call cost is paid once, not
+    per part); the undecided go to FCL in part order, only where no lower part is already known
+    to collide. `prepare` may settle points before the parts and limit the parts to check.
     """
 
     centre: np.ndarray
@@ -281,40 +311,78 @@ class _Checker:
         return len(points.parts)
 
     def column(self, points: "PointSet") -> np.ndarray:
-        result = np.full(len(points.rows), -1, dtype=np.int64)
-        if len(result) == 0:
+        n = len(points.rows)
+        result = np.full(n, -1, dtype=np.int64)
+        if n == 0:
             return result
         centres = self.to_body(points.blocks.centres) - self.centre[:, None]  # block centres, box frame
         limit = self.prepare(points, result, centres)
-        for part in points.parts[:limit]:
-            indices = points.blocks.points(self._block_mask(part, centres, points.blocks.radii))
-            indices = indices[result[indices] < 0]
-            if len(indices) == 0:
-                continue
-            start = self.to_body(np.take(points.columns, indices, axis=1))
-            if part.kind == "platform":
-                axis = None
-            elif part.kind == "cable":
-                axis = self.pulleys_body[:, part.index : part.index + 1] - start
-            else:
-                axis = np.broadcast_to(self.rod_body[:, None], start.shape)
-            hit = self.decide(part, points, indices, start, axis)
-            result[indices[hit]] = part.index
+        parts = points.parts[:limit]
+        lowest = np.full(n, NO_PART, dtype=np.int64)  # the lowest part known to collide
+        lowest[result >= 0] = result[result >= 0]
+        undecided = []  # (part, point indices) for FCL
+        segments = [part for part in parts if part.kind != "platform"]
+        if segments:
+            point, part_of, start, axis, radius = self._segment_candidates(points, segments, centres, lowest)
+            if len(point):
+                hit, open_ = self.segment_verdicts(part_of, start, axis, radius)
+                for part in sorted(segments, key=lambda p: -p.index):  # lowest part written last
+                    mine = part_of == part.index
+                    lowest[point[hit & mine]] = np.minimum(lowest[point[hit & mine]], part.index)
+                    undecided.append((part, point[open_ & mine]))
+        platform = [part for part in parts if part.kind == "platform"]
+        if platform:
+            part = platform[0]
+            mask = (np.abs(centres) <= self.half[:, None] + (part.radius + SHELL_PAD + points.blocks.radii)[None, :]).all(axis=0)
+            point = points.blocks.points(mask)
+            point = point[lowest[point] > part.index]
+            if len(point):
+                hit, open_ = self.platform_verdicts(self.to_body(np.take(points.columns, point, axis=1)), part.radius)
+                lowest[point[hit]] = part.index
+                undecided.append((part, point[open_]))
+        for part, point in sorted(undecided, key=lambda entry: entry[0].index):
+            point = point[lowest[point] > part.index]
+            if len(point):
+                hit = self.fcl_decide(part, points.rows[point])
+                lowest[point[hit]] = part.index
         if limit < len(points.parts):
-            result[result < 0] = limit  # cable `limit` has its pulley inside the obstacle
-        return result
+            lowest = np.minimum(lowest, limit)  # cable `limit` has its pulley inside the obstacle
+        return np.where(lowest == NO_PART, -1, lowest)
 
-    def _block_mask(self, part: Part, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
-        """(B,) bool: blocks some point of which may bring `part` within reach of the box."""
-        reach = self.half[:, None] + (part.radius + SHELL_PAD + radii)[None, :]
-        if part.kind == "platform":
-            return (np.abs(centres) <= reach).all(axis=0)
-        if part.kind == "rod":
-            s0, s1 = _segment_box_interval(centres, self.rod_body[:, None], reach)
-        else:
-            pulley = self.pulleys_body[:, part.index] - self.centre
-            s0, s1 = _segment_box_interval(pulley[:, None], centres - pulley[:, None], reach)
-        return s0 <= s1
+    def _segment_candidates(self, points, segments, centres, lowest):
+        """The (point, part) pairs whose segment part may come within reach of the box.
+
+        Returns point indices (K,), part indices (K,), body-frame D (3, K), the vectors to the
+        far ends (3, K) and the part radii (K,) [m].
+        """
+        radii = points.blocks.radii
+        cables = [part for part in segments if part.kind == "cable"]
+        chosen, labels = [], []
+        if cables:
+            index = np.array([part.index for part in cables])
+            pulleys = (self.pulleys_body[:, index] - self.centre[:, None])[:, :, None]  # (3, c, 1)
+            reach = self.half[:, None, None] + (cables[0].radius + SHELL_PAD + radii)[None, None, :]
+            s0, s1 = _segment_box_interval(pulleys, centres[:, None, :] - pulleys, reach)
+            for part, mask in zip(cables, s0 <= s1):
+                chosen.append(points.blocks.points(mask))
+                labels.append(part.index)
+        for part in segments:
+            if part.kind == "rod":
+                reach = self.half[:, None] + (part.radius + SHELL_PAD + radii)[None, :]
+                s0, s1 = _segment_box_interval(centres, self.rod_body[:, None], reach)
+                chosen.append(points.blocks.points(s0 <= s1))
+                labels.append(part.index)
+        part_of = np.concatenate([np.full(len(c), label, dtype=np.int64) for c, label in zip(chosen, labels)])
+        point = np.concatenate(chosen)
+        keep = lowest[point] > part_of
+        point, part_of = point[keep], part_of[keep]
+        start = self.to_body(np.take(points.columns, point, axis=1))
+        m = len(self.mss.pulleys)
+        far = np.take(np.concatenate([self.pulleys_body, np.zeros((3, len(points.parts) - m))], axis=1), part_of, axis=1)
+        is_rod = part_of > m
+        far[:, is_rod] = start[:, is_rod] + self.rod_body[:, None]
+        radius = np.array([part.radius for part in points.parts])[part_of]
+        return point, part_of, start, far - start, radius
 
 
 class _PrimitiveChecker(_Checker):
@@ -337,20 +405,17 @@ class _PrimitiveChecker(_Checker):
             self.core = None
             self.signed_distance = lambda p: _norm(p) - radius
 
-    def decide(self, part: Part, points, indices, start, axis) -> np.ndarray:
-        radius = part.radius
-        if part.kind == "platform":
-            distance = self.signed_distance(start)
-            hit, miss = distance < radius - PAD, distance > radius + PAD
-        else:
-            hit, miss = self._segment_verdicts(start, axis, _norm(axis), radius)
-        undecided = np.flatnonzero(~hit & ~miss)
-        if len(undecided):
-            hit[undecided] = self.fcl_decide(part, points.rows[indices[undecided]])
-        return hit
+    def platform_verdicts(self, start, radius):
+        distance = self.signed_distance(start)
+        hit, miss = distance < radius - PAD, distance > radius + PAD
+        return hit, ~hit & ~miss
+
+    def segment_verdicts(self, part_of, start, axis, radius):
+        hit, miss = self._segment_verdicts(start, axis, _norm(axis), radius)
+        return hit, ~hit & ~miss
 
     def _segment_verdicts(self, start, axis, length, radius):
-        """(hit, miss) certain verdicts for flat cylinders of `radius` from start along axis (body)."""
+        """(hit, miss) certain verdicts for flat cylinders of `radius` (K,) from start along axis."""
         n = start.shape[1]
         inner = length > 2 * radius
         safe = np.where(length > 0, length, 1.0)
@@ -364,21 +429,78 @@ class _PrimitiveChecker(_Checker):
             return inner & (inner_distance < radius - PAD), closest > radius + PAD
         hit = np.zeros(n, dtype=bool)
         miss = np.zeros(n, dtype=bool)
-        s0, s1 = _segment_box_interval(start, axis, self.half + radius + PAD)
+        s0, s1 = _segment_box_interval(start, axis, self.half[:, None] + (radius + PAD)[None, :])
         near = s0 <= s1
         miss[~near] = True
         c0, c1 = _segment_box_interval(start, axis, np.maximum(self.core, 0.0))
         hit[near & (c0 <= c1) & (length > MIN_SEGMENT_LENGTH)] = True  # the axis runs through the solid
         rows = np.flatnonzero(near & ~hit)
-        if len(rows):
-            take = lambda array: np.take(array, rows, axis=-1)  # noqa: E731
+        if len(rows) == 0:
+            return hit, miss
+        take = lambda array: np.take(array, rows, axis=-1)  # noqa: E731
+        if self.obstacle.kind == "box":  # closed form: the distance to the box
+            start, axis, radius = take(start), take(axis), take(radius)
+            whole = _segment_box_distance(start, axis, self.half)
+            inner_start = start + take(inner_lo) * axis
+            inner_part = _segment_box_distance(inner_start, (take(inner_hi) - take(inner_lo)) * axis, self.half)
+            miss[rows] = whole > radius + PAD
+            hit[rows] = take(inner) & (inner_part < radius - PAD)
+        else:
             sub_hit, sub_miss = _golden_verdicts(
                 self.signed_distance, take(start), take(axis), take(length), take(s0), take(s1),
-                radius, take(inner_lo), take(inner_hi), take(inner),
+                take(radius), take(inner_lo), take(inner_hi), take(inner),
             )
             hit[rows] = sub_hit
             miss[rows] = sub_miss
         return hit, miss
+
+
+def _box_edges(half):
+    """The 12 edges of the box |x| <= half as (start (3, 12, 1), vector (3, 12, 1))."""
+    return _box_edges_of(tuple(float(h) for h in half))
+
+
+@lru_cache(maxsize=64)
+def _box_edges_of(half):
+    starts, vectors = [], []
+    for k in range(3):
+        i, j = [axis for axis in range(3) if axis != k]
+        for a in (-1.0, 1.0):
+            for b in (-1.0, 1.0):
+                corner = np.zeros(3)
+                corner[k], corner[i], corner[j] = -half[k], a * half[i], b * half[j]
+                vector = np.zeros(3)
+                vector[k] = 2 * half[k]
+                starts.append(corner)
+                vectors.append(vector)
+    return np.array(starts).T[:, :, None], np.array(vectors).T[:, :, None]
+
+
+def _segment_box_distance(start, axis, half):
+    """Distance [m] from each segment start -> start + axis (columns (3, K), body frame) to the
+    solid box |x| <= half: 0 where the segment meets the box, else the smallest of its ends'
+    distances to the box and its distances to the 12 edges (a closest point of the box to a
+    segment that misses it lies on an edge, unless an end's closest point does as well)."""
+    s0, s1 = _segment_box_interval(start, axis, half)
+    ends = np.minimum(_box_signed_distance(start, half), _box_signed_distance(start + axis, half))
+    q, e = _box_edges(half)
+    p, d = start[:, None, :], axis[:, None, :]  # (3, 1, K) against edges (3, 12, 1)
+    r = p - q
+    a = _dot(d, d)  # (1, K)
+    e2 = _dot(e, e)  # (12, 1)
+    f = _dot(e, r)
+    c = _dot(d, r)
+    b = _dot(d, e)
+    denominator = a * e2 - b * b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(denominator > 1e-300, np.clip((b * f - c * e2) / denominator, 0.0, 1.0), 0.0)
+        t = (b * s + f) / e2
+        s = np.where(t < 0, np.clip(-c / a, 0.0, 1.0), np.where(t > 1, np.clip((b - c) / a, 0.0, 1.0), s))
+        s = np.where(a > 0, s, 0.0)
+    t = np.clip((b * s + f) / e2, 0.0, 1.0)
+    gap = r + s * d - t * e
+    edges = np.sqrt(_dot(gap, gap)).min(axis=0)
+    return np.where(s0 <= s1, 0.0, np.minimum(np.maximum(ends, 0.0), edges))
 
 
 def _box_signed_distance(points, half):
@@ -397,7 +519,7 @@ def _cylinder_signed_distance(points, radius, half_length):
 
 
 def _golden_verdicts(signed_distance, start, axis, length, s0, s1, radius, inner_lo, inner_hi, inner):
-    """Certified (hit, miss) for min over s of signed_distance(start + s axis) against radius.
+    """Certified (hit, miss) for min over s of signed_distance(start + s axis) against radius (K,).
 
     The function is convex in s, so golden-section keeps its minimiser inside [lo, hi]. With
     Lipschitz constant `length`, best - length (hi - lo) is a lower bound of the minimum over
@@ -435,8 +557,8 @@ def _golden_verdicts(signed_distance, start, axis, length, s0, s1, radius, inner
         if len(keep) == 0:
             break
         if len(keep) < len(active):
-            active, lo, hi, x1, x2, f1, f2, length, inner_lo, inner_hi, inner = (
-                np.take(array, keep) for array in (active, lo, hi, x1, x2, f1, f2, length, inner_lo, inner_hi, inner)
+            active, lo, hi, x1, x2, f1, f2, length, inner_lo, inner_hi, inner, radius = (
+                np.take(array, keep) for array in (active, lo, hi, x1, x2, f1, f2, length, inner_lo, inner_hi, inner, radius)
             )
             start, axis = np.take(start, keep, axis=1), np.take(axis, keep, axis=1)
     return hit, miss
@@ -474,27 +596,24 @@ class _MeshChecker(_Checker):
         result[indices[in_box[side == SIDE_INSIDE]]] = 0
         return limit
 
-    def decide(self, part: Part, points, indices, start, axis) -> np.ndarray:
-        hit = np.zeros(len(indices), dtype=bool)
-        if part.kind == "platform":
-            reach = self.half[:, None] + self.platform_near_distance
-            near_box = np.flatnonzero((np.abs(start - self.centre[:, None]) <= reach).all(axis=0))
-            rows = near_box[self.near(self.platform_near_distance, np.take(start, near_box, axis=1))]
-        else:
-            rows = self._segment_candidates(part, start, axis, hit)
-        if len(rows):
-            hit[rows] = self.fcl_decide(part, points.rows[indices[rows]])
-        return hit
+    def platform_verdicts(self, start, radius):
+        """No certain hit (D inside is settled before); undecided where D is near the surface."""
+        reach = self.half[:, None] + self.platform_near_distance
+        near_box = np.flatnonzero((np.abs(start - self.centre[:, None]) <= reach).all(axis=0))
+        undecided = np.zeros(start.shape[1], dtype=bool)
+        undecided[near_box[self.near(self.platform_near_distance, np.take(start, near_box, axis=1))]] = True
+        return np.zeros(start.shape[1], dtype=bool), undecided
 
-    def _segment_candidates(self, part, start, axis, hit) -> np.ndarray:
-        """Mark certain hits in `hit`; return the columns that FCL must decide.
+    def segment_verdicts(self, part_of, start, axis, radius):
+        """(certain hit, undecided) for segment parts from body-frame D `start` along `axis`.
 
         The shell rays from D miss a segment that comes within its radius of the surface only
         if the whole segment lies in one prism; then both ends are in the near set.
         """
-        shell_radius = part.radius + SHELL_PAD
+        n = start.shape[1]
+        hit = np.zeros(n, dtype=bool)
         length = _norm(axis)
-        s0, s1 = _segment_box_interval(start - self.centre[:, None], axis, self.half + shell_radius)
+        s0, s1 = _segment_box_interval(start - self.centre[:, None], axis, self.half[:, None] + (radius + SHELL_PAD)[None, :])
         rays = np.flatnonzero((s0 <= s1) & (length > MIN_SEGMENT_LENGTH))
         origins = np.take(start, rays, axis=1)
         reach = np.take(length, rays)
@@ -502,28 +621,31 @@ class _MeshChecker(_Checker):
         guard = RAY_GUARD + 1e-6 * reach
         crossing = _ray_scene(self.mesh, self.cache).any_hit(origins - guard * directions, directions, reach + 2 * guard)
         hit[rays[crossing]] = True
-        if part.kind == "cable":
-            both_near = np.zeros(len(hit), dtype=bool)
-            if self.near(self.segment_near_distance, self.pulleys_body[:, part.index : part.index + 1])[0]:
-                both_near = self.near(self.segment_near_distance, start)
-        else:
-            both_near = self.near(self.segment_near_distance, start) & self.near(self.segment_near_distance, start + axis)
+        m = len(self.mss.pulleys)
+        pulley_near = self.near(self.segment_near_distance, self.pulleys_body)
+        is_rod = part_of > m
+        check = np.flatnonzero(is_rod | pulley_near[np.minimum(part_of, m - 1)])  # cables: only when the pulley is near
+        both_near = np.zeros(n, dtype=bool)
+        if len(check):
+            near = self.near(self.segment_near_distance, np.take(start, check, axis=1))
+            rods = is_rod[check]
+            if rods.any():
+                ends = np.take(start, check[rods], axis=1) + np.take(axis, check[rods], axis=1)
+                near[rods] &= self.near(self.segment_near_distance, ends)
+            both_near[check] = near
         undecided = both_near & ~hit
         open_rays = ~crossing & ~both_near[rays]
-        rest = rays[open_rays]
-        if len(rest):
-            shell = _shell_scene(self.mesh, self.cache, shell_radius)
-            entered = shell.any_hit(origins[:, open_rays], directions[:, open_rays], reach[open_rays] + guard[open_rays])
-            undecided[rest[entered]] = True
-        undecided = np.flatnonzero(undecided)
-        rays_undecided = undecided[length[undecided] > 4 * PAD]
-        if len(rays_undecided):
-            touched = _generator_hits(
-                _ray_scene(self.mesh, self.cache), np.take(start, rays_undecided, axis=1),
-                np.take(axis, rays_undecided, axis=1), length[rays_undecided], part.radius,
-            )
-            hit[rays_undecided[touched]] = True
-        return undecided[~hit[undecided]]
+        for shell_radius in np.unique(radius[rays[open_rays]]):
+            group = np.flatnonzero(open_rays & (radius[rays] == shell_radius))
+            shell = _shell_scene(self.mesh, self.cache, float(shell_radius) + SHELL_PAD)
+            entered = shell.any_hit(origins[:, group], directions[:, group], reach[group] + guard[group])
+            undecided[rays[group[entered]]] = True
+        rows = np.flatnonzero(undecided & (length > 4 * PAD))
+        if len(rows):
+            touched = _generator_hits(_ray_scene(self.mesh, self.cache), np.take(start, rows, axis=1),
+                                      np.take(axis, rows, axis=1), length[rows], radius[rows])
+            hit[rows[touched]] = True
+        return hit, undecided & ~hit
 
 
 GENERATOR_LINES = 12  # lines on the cable's side tested by `_generator_hits`
@@ -531,7 +653,7 @@ GENERATOR_LINES = 12  # lines on the cable's side tested by `_generator_hits`
 
 def _generator_hits(scene: "RayScene", start, axis, length, radius) -> np.ndarray:
     """(K,) bool, certain: a line parallel to the axis at radius r - PAD inside the flat-ended
-    cylinder (start, start + axis, `radius`) meets the surface, so the cylinder touches it.
+    cylinder (start, start + axis, `radius` (K,)) meets the surface, so the cylinder touches it.
 
     GENERATOR_LINES lines around the axis, each shortened by PAD at both ends, so embree's float32
     error cannot move a hit outside the cylinder. Decides a grazing part that cuts into the
@@ -548,7 +670,7 @@ def _generator_hits(scene: "RayScene", start, axis, length, radius) -> np.ndarra
         direction[0] * first[1] - direction[1] * first[0],
     ])
     angles = 2 * np.pi * np.arange(GENERATOR_LINES) / GENERATOR_LINES
-    offsets = (radius - PAD) * (np.cos(angles)[:, None, None] * first[None] + np.sin(angles)[:, None, None] * second[None])
+    offsets = (radius - PAD)[None, None, :] * (np.cos(angles)[:, None, None] * first[None] + np.sin(angles)[:, None, None] * second[None])
     origins = (start[None] + offsets + PAD * direction[None]).transpose(1, 0, 2).reshape(3, -1)
     directions = np.broadcast_to(direction[:, None, :], (3, GENERATOR_LINES, direction.shape[1])).reshape(3, -1)
     reach = np.broadcast_to(length - 2 * PAD, (GENERATOR_LINES, len(length))).reshape(-1)

@@ -13,8 +13,7 @@ from typing import Callable, Literal
 
 import numpy as np
 
-from .collision import CollisionResult, collisions, collisions_reference, obstacle_collisions
-from .collision_reference import combine_obstacle_parts
+from .collision import CollisionResult, PointSet, collisions, collisions_reference, combine_columns, obstacle_collisions
 from .grid import WorkspaceGrid, workspace_grid
 from .kinematics import cables as cable_vectors, kinematic_ok
 from .scene import Scene
@@ -169,16 +168,18 @@ def _on_grid(scene: Scene, grid: WorkspaceGrid, result: PointFeasibility, timing
 class Evaluator:
     """Fast-path evaluation of many layouts on one grid, reusing what did not change.
 
-    The tension field depends on the pulleys, limits and force only; an obstacle's collision
-    column on that obstacle and the MSS geometry only. Both are kept (least recently used first
-    out, `capacity` entries each) and the result equals a fresh `evaluate`.
+    The tension field depends on the pulleys, limits and force only; the reachable mask on the
+    pulleys and cable length limits; an obstacle's collision column on that obstacle and the MSS
+    geometry only. All are kept (least recently used first out, `capacity` entries each; columns
+    as int8) and the result equals a fresh `evaluate`.
     """
 
     def __init__(self, capacity: int = 64):
         self.capacity = capacity
+        self._reachable: OrderedDict = OrderedDict()
         self._tension: OrderedDict = OrderedDict()
         self._columns: OrderedDict = OrderedDict()
-        self.hits = {"tension": 0, "obstacle": 0}
+        self.hits = {"kinematics": 0, "tension": 0, "obstacle": 0}
 
     def _cached(self, cache: OrderedDict, key, compute, counter: str):
         if key in cache:
@@ -196,23 +197,38 @@ class Evaluator:
         grid = workspace_grid(scene.workspace)
         points = grid.points
         mss = scene.mss
-        cables = cable_vectors(mss.pulley_positions, points)
-        reachable = kinematic_ok(cables.lengths, mss.cable_length_limits)
-        watch.lap("kinematics")
         grid_key = (scene.workspace.min, scene.workspace.max, scene.workspace.spacing)
-        tension_key = (grid_key, tuple(p.position for p in mss.pulleys), mss.tension_limits, mss.suspension_force_range)
+        pulleys = tuple(p.position for p in mss.pulleys)
+        cables = []  # computed at most once per call, only when a field below is not cached
+
+        def cable_field():
+            if not cables:
+                cables.append(cable_vectors(mss.pulley_positions, points))
+            return cables[0]
+
+        reachable = self._cached(
+            self._reachable, (grid_key, pulleys, mss.cable_length_limits),
+            lambda: kinematic_ok(cable_field().lengths, mss.cable_length_limits), "kinematics",
+        )
+        watch.lap("kinematics")
+        tension_key = (grid_key, pulleys, mss.tension_limits, mss.suspension_force_range)
         tension = self._cached(
             self._tension, tension_key,
-            lambda: tension_margin(cables.directions, mss.tension_limits, mss.suspension_force_range), "tension",
+            lambda: tension_margin(cable_field().directions, mss.tension_limits, mss.suspension_force_range), "tension",
         )
         watch.lap("tension")
         geometry = (mss.cable_diameter, mss.platform_diameter, mss.coupling_offset, mss.coupling_diameter)
-        mss_key = (grid_key, tuple(p.position for p in mss.pulleys), geometry)
+        mss_key = (grid_key, pulleys, geometry)
+        point_set = PointSet(points, mss)
         columns = [
-            self._cached(self._columns, (mss_key, obstacle), lambda o=obstacle: obstacle_collisions(o, mss, points), "obstacle")
+            self._cached(self._columns, (mss_key, obstacle), lambda o=obstacle: _compact(obstacle_collisions(o, mss, point_set)), "obstacle")
             for obstacle in scene.obstacles
         ]
-        table = np.stack(columns, axis=1) if columns else np.zeros((len(points), 0), np.int64)
-        collision = combine_obstacle_parts(table)
+        collision = combine_columns(columns, len(points))
         watch.lap("collision")
         return _on_grid(scene, grid, PointFeasibility(points, reachable, tension, collision), watch.timings)
+
+
+def _compact(column: np.ndarray) -> np.ndarray:
+    """A collision column (part indices, -1 free) as int8 when the parts fit (what the cache holds)."""
+    return column.astype(np.int8) if column.max(initial=-1) < 127 else column
