@@ -45,6 +45,9 @@ Meshes (closed surfaces), embree rays (float32) made conservative:
   that meets the surface: the axis comes within float32 error (~1e-6 m) of the surface, so the
   part touches the obstacle, or would if D moved by about RAY_GUARD. This also settles D lying on
   a face, the commonest FCL case before.
+- Generator lines: for a segment left undecided by the rays below, 12 lines parallel to its axis
+  at radius r - PAD (inside the flat-ended cylinder, shortened by PAD) are cast; one that meets
+  the surface proves a collision. This settles most grazing cables without FCL.
 - Shell: every triangle T is grown to a hexagonal prism (its edges pushed out by R in its plane,
   corners bevelled, +-R along the normal), R = part radius + SHELL_PAD. A prism contains T + ball(R)
   and lies within sqrt(3) R of T. A segment that comes within r of the surface passes through the
@@ -55,6 +58,10 @@ Meshes (closed surfaces), embree rays (float32) made conservative:
   lie inside one prism only if both its ends are within T_seg = sqrt(3) R + NEAR_MARGIN of the
   surface: those go to FCL (for a cable, only when its pulley is that near). The platform goes
   to FCL where D is within r_platform + SHELL_PAD of the surface, and is free elsewhere.
+
+All segment parts (cables, rod) of one obstacle go through these steps together, in one set of
+numpy calls and embree queries; FCL then runs in part order, only for a point and part that is
+undecided while no lower part is known to collide.
 
 Exact: whatever FCL says for undecided points (the reference's query), the analytic verdicts for
 primitives (certified to PAD = 1e-5 m), the mesh verdicts except within about RAY_GUARD = 1e-5 m
@@ -656,8 +663,9 @@ def _generator_hits(scene: "RayScene", start, axis, length, radius) -> np.ndarra
     cylinder (start, start + axis, `radius` (K,)) meets the surface, so the cylinder touches it.
 
     GENERATOR_LINES lines around the axis, each shortened by PAD at both ends, so embree's float32
-    error cannot move a hit outside the cylinder. Decides a grazing part that cuts into the
-    obstacle by more than radius (1 - cos(pi / lines)) (3.4% of r for 12 lines).
+    error cannot move a hit outside the cylinder. Decides a grazing part that cuts into a flat
+    face by more than r (1 - cos(pi / lines)) (3.4% of r for 12 lines), into a right-angle
+    edge by more than 29% of r at worst; the rest goes to FCL.
     """
     direction = axis / length
     helper = np.where(np.abs(direction[0]) < 0.9, 0.0, 1.0)  # e_x, or e_y when the axis is near x

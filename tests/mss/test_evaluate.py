@@ -84,7 +84,7 @@ def test_evaluator_reuse_equals_a_fresh_evaluation():
         reused, fresh = evaluator.evaluate(moved), evaluate(moved)
         for name, array in fresh.arrays().items():
             np.testing.assert_array_equal(reused.arrays()[name], array, err_msg=name)
-    assert evaluator.hits["tension"] == 2 and evaluator.hits["obstacle"] == 8
+    assert evaluator.hits["tension"] == 2 and evaluator.hits["obstacle"] == 8 and evaluator.hits["kinematics"] == 2
     raised = scene.with_pulley_position("p1", (-0.5, -0.5, 3.7))
     for name, array in evaluate(raised).arrays().items():
         np.testing.assert_array_equal(evaluator.evaluate(raised).arrays()[name], array, err_msg=name)

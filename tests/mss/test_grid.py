@@ -23,3 +23,13 @@ def test_spacing_that_does_not_divide_stops_inside_and_volume_is_a_fraction():
     mask = np.zeros(grid.count, bool)
     mask[:6] = True
     assert grid.volume(mask) == pytest.approx(0.25)
+
+
+def test_points_are_built_once_per_grid_and_read_only():
+    workspace = Workspace(min=(0.0, 0.0, 0.5), max=(5.5, 5.0, 3.0), spacing=(0.25, 0.25, 0.05))
+    first, second = workspace_grid(workspace).points, workspace_grid(workspace).points
+    assert first is second and not first.flags.writeable
+    with pytest.raises(ValueError):
+        first[0, 0] = 1.0
+    mesh = np.meshgrid(*workspace_grid(workspace).axes, indexing="ij")
+    np.testing.assert_array_equal(first, np.stack([m.ravel() for m in mesh], axis=1))

@@ -43,3 +43,15 @@ def test_coupling_offset_round_trip():
     d = platform_from_coupling(e, 0.35)
     np.testing.assert_allclose(d, [[1.0, 2.0, 0.85]])
     np.testing.assert_allclose(coupling_from_platform(d, 0.35), e)
+
+
+@settings(max_examples=50, deadline=None)
+@given(points)
+def test_cables_without_angles_equal_cable_geometry(d):
+    from mss.kinematics import cables
+
+    d = np.vstack([d, PULLEYS[:1]])  # one point on a pulley: NaN direction
+    lean, full = cables(PULLEYS, d), cable_geometry(PULLEYS, d)
+    np.testing.assert_array_equal(lean.lengths, full.lengths)
+    np.testing.assert_array_equal(lean.directions, full.directions)
+    assert lean.directions.shape == (len(d), 4, 3) and np.isnan(lean.directions[-1, 0]).all()
