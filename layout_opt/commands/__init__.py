@@ -3,6 +3,6 @@
 A command's `register` adds its parser and sets `run(args, console) -> exit status`.
 """
 
-from . import evaluate, export, optimise, urdf
+from . import bench, evaluate, export, optimise, urdf
 
-COMMANDS = (evaluate, optimise, export, urdf)
+COMMANDS = (evaluate, optimise, export, urdf, bench)

@@ -1,0 +1,45 @@
+"""`mss-layout bench`: time the fast evaluator against the paper's per-point reference.
+
+Runs `experiments/bench_evaluator.py` of this checkout (the paper's grid, search reuse and the
+scaling table); see that script for what is measured and how.
+"""
+
+from pathlib import Path
+
+from rich.console import Console
+
+from ..errors import UsageError
+
+REPO = Path(__file__).resolve().parents[2]
+BENCH_SCRIPT = REPO / "experiments" / "bench_evaluator.py"
+DEFAULT_SCENE = REPO / "scenes" / "oos_lab" / "scene.yaml"
+
+
+def register(sub):
+    p = sub.add_parser("bench", help="time the fast evaluator against the per-point reference; scaling table")
+    p.add_argument("scene", nargs="?", type=Path, default=DEFAULT_SCENE, help="scene YAML file (default: the bundled lab)")
+    p.add_argument("--quick", action="store_true", help="reference on 2,000 random grid points, its full cost extrapolated")
+    p.add_argument("--no-scaling", action="store_true", help="skip the scaling table (10^3 .. 10^6 points, 10^2 .. 10^5 triangles)")
+    p.add_argument("--repeats", type=int, default=20, metavar="N", help="warm calls per timing; the minimum is reported (default 20)")
+    p.add_argument("--json", type=Path, metavar="FILE", help="also write the figures to FILE")
+    p.set_defaults(run=run)
+
+
+def run(args, console: Console) -> int:
+    import importlib.util
+
+    from mss.scene import load_scene
+
+    if args.repeats < 1:
+        raise UsageError(f"--repeats: must be at least 1, got {args.repeats}")
+    if not BENCH_SCRIPT.is_file():
+        raise UsageError(f"the benchmark script {BENCH_SCRIPT} is missing: run bench from a checkout of the repository")
+    load_scene(args.scene)  # refuse a bad scene in one line before timing anything
+    spec = importlib.util.spec_from_file_location("bench_evaluator", BENCH_SCRIPT)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    argv = [str(args.scene), "--repeats", str(args.repeats)]
+    argv += ["--quick"] if args.quick else []
+    argv += ["--no-scaling"] if args.no_scaling else []
+    argv += ["--json", str(args.json)] if args.json else []
+    return bench.main(argv)
