@@ -49,8 +49,8 @@ Meshes (closed surfaces), embree rays (float32) made conservative:
   at radius r - PAD (inside the flat-ended cylinder, shortened by PAD) are cast; one that meets
   the surface proves a collision. This settles most grazing cables without FCL.
 - Shell: every triangle T is grown to a hexagonal prism (its edges pushed out by R in its plane,
-  corners bevelled, +-R along the normal), R = part radius + SHELL_PAD. A prism contains T + ball(R)
-  and lies within sqrt(3) R of T. A segment that comes within r of the surface passes through the
+  corners bevelled, +-R along the normal, rims chamfered), R = part radius + SHELL_PAD. A prism
+  contains T + ball(R) and lies within sqrt(3) R of T (1.48 R, see `shell_prisms`). A segment that comes within r of the surface passes through the
   inside of some prism, so a ray from D along it meets a prism face before the far end, unless
   the whole segment lies inside one prism: a candidate for FCL; no face met -> free.
 - Near sets: voxel masks, built once per mesh and distance, holding every point within a distance
@@ -724,13 +724,21 @@ def _shell_scene(mesh: trimesh.Trimesh, cache: dict, radius: float) -> RayScene:
     return cache[key]
 
 
+CHAMFER = math.tan(math.pi / 8)  # the chamfered prisms' short push, as a share of the radius
+
+
 def shell_prisms(triangles: np.ndarray, radius: float) -> trimesh.Trimesh:
     """Each triangle (F, 3, 3) grown to a convex prism holding triangle + ball(radius), as a soup.
 
-    In the triangle's plane each edge is pushed out by `radius` and each corner is cut by the
-    line tangent to the corner's circle, perpendicular to its bisector: a hexagon. The prism is
-    that hexagon swept +-radius along the normal; every point of it is within sqrt(3) radius of
-    the triangle. 20 triangles per input triangle.
+    In the triangle's plane each edge is pushed out by p and each corner is cut by the line
+    tangent to the corner's circle of radius p, perpendicular to its bisector: a hexagon H(p).
+    The prism stacks H(c r) at +r along the normal, H(r) at +c r, H(r) at -c r and H(c r) at -r
+    (c = tan(pi / 8)): the hexagonal prism H(r) x [-r, r] with its rims chamfered by planes at
+    45 degrees, each at distance r from the triangle's edge or corner it faces. Every bounding
+    plane is at distance r from the triangle, so the prism holds triangle + ball(r); every point
+    of it is within 1.48 r of the triangle (sqrt(2 + c^2) r at a sliver corner; 1.08 r beside an
+    edge, where the unchamfered prism reached sqrt(2) r, so fewer grazing cables are left to FCL).
+    44 triangles per input triangle.
     """
     v = triangles
     normal = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
@@ -741,19 +749,29 @@ def shell_prisms(triangles: np.ndarray, radius: float) -> trimesh.Trimesh:
     incoming = np.roll(edge_unit, 1, axis=1)  # edge j-1, arriving at corner j
     incoming_out = np.roll(outward, 1, axis=1)
     cos_angle = np.clip(-np.einsum("fjk,fjk->fj", incoming, edge_unit), -1.0, 1.0)
-    tangent = radius * np.tan((np.pi - np.arccos(cos_angle)) / 4)[..., None]
-    after = v + radius * incoming_out + tangent * incoming  # on edge j-1's line, past corner j
-    before = v + radius * outward - tangent * edge_unit  # on edge j's line, before corner j
-    hexagon = np.stack([after, before], axis=2).reshape(len(v), 6, 3)
-    lift = radius * normal[:, None, :]
-    vertices = np.concatenate([hexagon + lift, hexagon - lift], axis=1)  # (F, 12, 3)
+    tangent = np.tan((np.pi - np.arccos(cos_angle)) / 4)[..., None]
+    after = incoming_out + tangent * incoming  # per unit push: on edge j-1's line, past corner j
+    before = outward - tangent * edge_unit  # on edge j's line, before corner j
+    corner = np.repeat(v, 2, axis=1)  # (F, 6, 3): the corner each hexagon vertex belongs to
+    push = np.stack([after, before], axis=2).reshape(len(v), 6, 3)
+    up = normal[:, None, :]
+    short = CHAMFER * radius
+    rings = [
+        corner + short * push + radius * up,
+        corner + radius * push + short * up,
+        corner + radius * push - short * up,
+        corner + short * push - radius * up,
+    ]
+    vertices = np.concatenate(rings, axis=1)  # (F, 24, 3)
     cap = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 5]])
     k = np.arange(6)
-    sides = np.concatenate(
-        [np.stack([k, (k + 1) % 6, 6 + (k + 1) % 6], 1), np.stack([k, 6 + (k + 1) % 6, 6 + k], 1)]
-    )
-    local = np.concatenate([cap, cap[:, ::-1] + 6, sides])  # (20, 3)
-    faces = (local[None] + 12 * np.arange(len(v))[:, None, None]).reshape(-1, 3)
+    strips = [
+        np.concatenate([np.stack([6 * r + k, 6 * r + (k + 1) % 6, 6 * (r + 1) + (k + 1) % 6], 1),
+                        np.stack([6 * r + k, 6 * (r + 1) + (k + 1) % 6, 6 * (r + 1) + k], 1)])
+        for r in range(3)
+    ]
+    local = np.concatenate([cap, cap[:, ::-1] + 18, *strips])  # (44, 3)
+    faces = (local[None] + 24 * np.arange(len(v))[:, None, None]).reshape(-1, 3)
     return trimesh.Trimesh(vertices.reshape(-1, 3), faces, process=False, validate=False)
 
 

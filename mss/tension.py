@@ -215,9 +215,13 @@ def _null_line_margin(f_p: np.ndarray, null: np.ndarray, f_min: float, f_max: fl
     # a pair of one cable's own two lines drops by 0 (the bound t <= half).
     pairs = list(combinations(range(m), 2))
     signed = np.empty((len(pairs), n_points))
-    for row, (i, k) in enumerate(pairs):
+    best, largest = np.zeros(n_points, dtype=np.int64), np.full(n_points, -1.0)
+    for row, (i, k) in enumerate(pairs):  # running argmax of |d| (argmax over axis 0 is slow)
         np.divide(excess[i] * slope[k] - excess[k] * slope[i], slope[i] + slope[k], out=signed[row])
-    best = np.abs(signed).argmax(axis=0)
+        size = np.abs(signed[row])
+        larger = size > largest
+        best[larger] = row
+        np.maximum(largest, size, out=largest)
     points = np.arange(n_points)
     d = np.take(signed, best * n_points + points)
     first, second = np.take(np.array(pairs).T, best, axis=1)

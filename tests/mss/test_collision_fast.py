@@ -186,3 +186,28 @@ def test_a_pulley_inside_a_mesh_caps_every_point_at_its_cable(cube_file):
     assert_same(result, collisions_reference(scene, points))
     assert (result.blocking_part <= 1).all() and result.blocked.all()
     assert result.blocking_part[-3] == 0 and result.blocking_part[-1] == 0
+
+
+@settings(deadline=None, max_examples=30)
+@given(seed=st.integers(0, 2**31), radius=st.floats(0.005, 0.1))
+def test_chamfered_prism_is_convex_holds_the_grown_triangle_and_stays_within_1_48_radius(seed, radius):
+    from scipy.spatial import ConvexHull
+
+    rng = np.random.default_rng(seed)
+    triangle = rng.uniform(-1.0, 1.0, size=(1, 3, 3)) * rng.uniform(0.01, 1.0, size=3)[None, :, None]
+    if np.linalg.norm(np.cross(triangle[0, 1] - triangle[0, 0], triangle[0, 2] - triangle[0, 0])) < 1e-4:
+        return
+    prism = fast.shell_prisms(triangle, radius)
+    hull = ConvexHull(prism.vertices)
+    assert len(hull.vertices) == 24  # every vertex extreme: the soup is the convex hull
+    centres = prism.vertices[prism.faces].mean(axis=1)
+    assert np.abs(centres @ hull.equations[:, :3].T + hull.equations[:, 3]).min(axis=1).max() < 1e-12
+    assert abs(prism.area - hull.area) < 1e-9 * max(1.0, hull.area)  # the faces tile the hull's surface
+    weights = rng.dirichlet(np.ones(3), size=400)
+    offsets = rng.normal(size=(400, 3))
+    offsets *= (radius * rng.uniform(0.0, 1.0, 400) ** (1 / 3) / np.linalg.norm(offsets, axis=1))[:, None]
+    grown = weights @ triangle[0] + offsets
+    assert (grown @ hull.equations[:, :3].T + hull.equations[:, 3] <= 1e-12).all()
+    surface = trimesh.Trimesh(triangle[0], [[0, 1, 2]], process=False)
+    _, distance, _ = trimesh.proximity.closest_point(surface, prism.vertices)
+    assert distance.max() <= 1.48 * radius
