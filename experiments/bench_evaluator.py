@@ -19,7 +19,7 @@ In one run, on this machine, with wall-clock times:
    candidates per second, against a fresh `evaluate` per candidate.
 3. Scaling: the fast path on grids of 10^3 .. 10^6 points (the scene's spacing scaled) and with
    the moving obstacle replaced by an icosphere of 80 .. 81,920 triangles, each case in its own
-   subprocess so that peak memory (max RSS) does not mix; time by stage (kinematics, tension,
+   subprocess so that peak memory (VmHWM, the peak RSS) does not mix; time by stage (kinematics, tension,
    collision, meshing = the STL maps), the smallest of several warm calls, and the cold call.
 The machine is shared and noisy: every warm figure is the minimum of repeats, and every ratio
 is taken between figures measured in this same run.
@@ -220,6 +220,18 @@ def search_reuse(scene_path: Path, out) -> dict:
 # --- 3. scaling ----------------------------------------------------------------------------------
 
 
+def peak_rss_mb() -> float:
+    """Peak resident memory [MB] of this process since it started (Linux VmHWM: unlike
+    ru_maxrss it does not carry the parent's peak over the fork and exec)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def spacing_for(workspace, target: int) -> tuple[float, float, float]:
     """The scene's spacing scaled by one factor so that the grid has about `target` points."""
     from mss.grid import grid_counts
@@ -254,7 +266,8 @@ def run_case(case: dict) -> dict:
         sphere.export(path)
         replacement = old.model_copy(update={"mesh": path, "scale": None, "pose": old.pose.model_copy(update={"xyz": (old.pose.xyz[0], old.pose.xyz[1], 1.2)})})
         scene = scene.model_copy(update={"obstacles": [replacement if o.name == name else o for o in scene.obstacles]})
-    baseline_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    baseline_mb = peak_rss_mb()
+    moving_triangles = len(scene.obstacle(moving_obstacle(scene)).local_mesh().faces) if case["kind"] == "triangles" else None
     start = time.perf_counter()
     maps = evaluate(scene)
     cold = time.perf_counter() - start
@@ -272,8 +285,8 @@ def run_case(case: dict) -> dict:
     return {
         **{k: v for k, v in case.items() if k != "folder"},
         "points": len(maps.points), "triangles": _triangles(scene), "cold_s": cold, "warm_s": best[0],
-        "stages_s": best[1], "baseline_rss_mb": baseline_mb,
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "stages_s": best[1], "baseline_rss_mb": baseline_mb, "peak_rss_mb": peak_rss_mb(),
+        "moving_triangles": moving_triangles,
     }
 
 
@@ -291,28 +304,30 @@ def scaling(scene_path: Path, out, quick: bool) -> list[dict]:
                 out(f"  case {case} failed:\n{done.stderr[-2000:]}")
                 continue
             rows.append(json.loads(done.stdout.strip().splitlines()[-1]))
-    out("scaling of the fast path (each case in its own process; warm = min of repeats; peak = max RSS of the process, "
-        "imports included):")
+    out("scaling of the fast path (each case in its own process; warm = min of repeats; peak = VmHWM of the process, "
+        "imports included; base = after imports and loading the scene):")
     header = (f"  {'case':<22} {'points':>10} {'triangles':>10} {'cold s':>8} {'warm ms':>9} {'us/point':>9} "
               f"{'kinem ms':>9} {'tension ms':>10} {'collis ms':>10} {'mesh ms':>8} {'peak MB':>8} {'base MB':>8}")
     out(header)
     for row in rows:
         stages = row["stages_s"]
-        label = f"grid ~{row['target']:,}" if row["kind"] == "grid" else f"icosphere sub {row['subdivisions']}"
+        label = f"grid ~{row['target']:,}" if row["kind"] == "grid" else f"icosphere {row['moving_triangles']:,} tri"
         out(f"  {label:<22} {row['points']:>10,} {row['triangles']:>10,} {row['cold_s']:>8.2f} {row['warm_s'] * 1e3:>9.1f} "
             f"{row['warm_s'] / row['points'] * 1e6:>9.2f} {stages.get('kinematics', 0) * 1e3:>9.1f} {stages.get('tension', 0) * 1e3:>10.1f} "
             f"{stages.get('collision', 0) * 1e3:>10.1f} {stages.get('meshing', 0) * 1e3:>8.1f} {row['peak_rss_mb']:>8.0f} "
             f"{row['baseline_rss_mb']:>8.0f}")
     grid_rows = [r for r in rows if r["kind"] == "grid"]
     if len(grid_rows) >= 2:
-        first, last = grid_rows[0], grid_rows[-1]
+        first, last = grid_rows[1 if len(grid_rows) > 2 else 0], grid_rows[-1]
         slope = math.log(last["warm_s"] / first["warm_s"]) / math.log(last["points"] / first["points"])
-        out(f"  time ~ points^{slope:.2f} from {first['points']:,} to {last['points']:,} points "
-            f"(1.00 = linear); largest grid {last['warm_s']:.2f} s warm (target < 2 s), peak {last['peak_rss_mb']:.0f} MB (target < 1,500 MB)")
+        out(f"  time ~ points^{slope:.2f} from {first['points']:,} to {last['points']:,} points (1.00 = linear; the "
+            f"smallest grid is dominated by fixed per-call costs); largest grid {last['warm_s']:.2f} s warm (target < 2 s), "
+            f"peak {last['peak_rss_mb']:.0f} MB (target < 1,500 MB)")
     mesh_rows = [r for r in rows if r["kind"] == "triangles"]
     if len(mesh_rows) >= 2:
         first, last = mesh_rows[0], mesh_rows[-1]
-        out(f"  {first['triangles']:,} -> {last['triangles']:,} triangles: warm time x{last['warm_s'] / first['warm_s']:.2f} "
+        out(f"  moving obstacle {first['moving_triangles']:,} -> {last['moving_triangles']:,} triangles (scene "
+            f"{first['triangles']:,} -> {last['triangles']:,}): warm time x{last['warm_s'] / first['warm_s']:.2f} "
             f"(target <= 3x), collision stage x{last['stages_s']['collision'] / first['stages_s']['collision']:.2f}; "
             f"cold x{last['cold_s'] / first['cold_s']:.1f} (per-mesh structures, built once per mesh)")
     return rows
