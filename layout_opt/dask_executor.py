@@ -64,7 +64,7 @@ class DaskExecutor:
                 )
                 self.client = Client(self.cluster)
             else:
-                self.client = Client(scheduler, timeout="10s")
+                self.client = Client(scheduler, timeout="5s")
         except (OSError, TimeoutError) as error:
             raise UsageError(f"--scheduler: cannot reach the Dask scheduler '{scheduler}' ({error}); start one with 'dask scheduler'") from None
         self.client.register_plugin(RunContextPlugin(space, experiment), name=PLUGIN_NAME)
