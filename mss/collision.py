@@ -581,9 +581,10 @@ class _MeshChecker(_Checker):
         self.centre = (low + high) / 2
         self.half = (high - low) / 2
         shell_radii = [part.radius + SHELL_PAD for part in collision_parts(mss) if part.kind != "platform"]
-        # every point of a shell prism is within sqrt(3) R of the surface
-        self.segment_near_distance = math.sqrt(3.0) * max(shell_radii) + NEAR_MARGIN
         self.platform_near_distance = mss.platform_radius + SHELL_PAD
+        # every point of a shell prism is within sqrt(3) R of the surface; a larger distance is a
+        # superset too, and the platform's (usually larger) lets one near grid serve both
+        self.segment_near_distance = max(math.sqrt(3.0) * max(shell_radii) + NEAR_MARGIN, self.platform_near_distance)
 
     def near(self, distance, columns) -> np.ndarray:
         return _near_mask(self.mesh, self.cache, distance, columns)
@@ -822,9 +823,14 @@ def side_grid(mesh, origin, pitch, near) -> np.ndarray:
     `mesh_contains_body` at one cell centre of the component (far from the surface).
     """
     labels, count = ndimage.label(~near)
+    if count == 0:
+        return np.full(near.shape, SIDE_NEAR, dtype=np.uint8)
     flat = labels.ravel()
-    _, first = np.unique(flat, return_index=True)  # label 0 (near cells) comes first
-    representatives = np.stack(np.unravel_index(first[1:], near.shape), axis=1)
+    if count <= 32:  # the usual case (outside, inside, a few pockets): one pass per component
+        first = np.array([np.argmax(flat == label) for label in range(1, count + 1)])
+    else:
+        first = np.unique(flat, return_index=True)[1][1:]  # label 0 (near cells) comes first
+    representatives = np.stack(np.unravel_index(first, near.shape), axis=1)
     centres = origin + (representatives + 0.5) * pitch
     inside = np.r_[False, mesh_contains_body(mesh, centres)]
     side = np.where(inside[labels], SIDE_INSIDE, SIDE_OUTSIDE).astype(np.uint8)
