@@ -8,9 +8,9 @@ per-pair FCL query, and `collisions` is `obstacle_collisions` combined over the 
 layout search can cache each obstacle's column and recompute only the ones that moved.
 
 Everything runs in the obstacle's body frame (points and pulleys moved by the inverse pose), so
-per-mesh structures are built once per mesh and reused for every pose. Parts are tested in index
-order and a point leaves the queue at its first colliding part. No Python loop over points, except
-over the few "undecided" points, which get exactly the FCL query the reference makes.
+per-mesh structures are built once per mesh and reused for every pose. A point known to collide
+with some part is not tested again for higher parts. No Python loop over points, except over the
+few "undecided" points, which get exactly the FCL query the reference makes.
 
 Culling, the same for every obstacle: the points are grouped once per point set into small
 spatial blocks (a ball of radius b around each block's centre holds its points). A part of D can
@@ -41,23 +41,25 @@ Meshes (closed surfaces), embree rays (float32) made conservative:
   cable 0's crossing ray (below), unless the pulley is inside as well; a pulley inside the mesh
   makes its cable collide for every D (the cable crosses the surface, or D is inside), so with
   pulley i the lowest such, every point not decided by the parts before cable i gets cable i.
-- A ray along the axis of each segment from RAY_GUARD before D to RAY_GUARD past its far end
-  that meets the surface: the axis comes within float32 error (~1e-6 m) of the surface, so the
-  part touches the obstacle, or would if D moved by about RAY_GUARD. This also settles D lying on
-  a face, the commonest FCL case before.
-- Generator lines: for a segment left undecided by the rays below, 12 lines parallel to its axis
-  at radius r - PAD (inside the flat-ended cylinder, shortened by PAD) are cast; one that meets
-  the surface proves a collision. This settles most grazing cables without FCL.
+- Crossing: a ray along the axis of each segment from RAY_GUARD before D to RAY_GUARD past its
+  far end that meets the surface: the axis comes within float32 error (~1e-6 m) of the surface,
+  so the part touches the obstacle, or would if D moved by about RAY_GUARD. This also settles D
+  lying on a face, the commonest FCL case before.
 - Shell: every triangle T is grown to a hexagonal prism (its edges pushed out by R in its plane,
   corners bevelled, +-R along the normal, rims chamfered), R = part radius + SHELL_PAD. A prism
-  contains T + ball(R) and lies within sqrt(3) R of T (1.48 R, see `shell_prisms`). A segment that comes within r of the surface passes through the
-  inside of some prism, so a ray from D along it meets a prism face before the far end, unless
-  the whole segment lies inside one prism: a candidate for FCL; no face met -> free.
+  contains T + ball(R) and lies within 1.48 R of T (see `shell_prisms`). A segment that comes
+  within r of the surface passes through the inside of some prism, so a ray from D along it
+  meets a prism face before the far end, unless the whole segment lies inside one prism: a
+  candidate; no face met -> free.
+- Generator lines: for each candidate, 12 lines parallel to its axis at radius r - PAD (inside the
+  flat-ended cylinder, shortened by PAD at both ends) are cast; one that meets the surface proves
+  a collision. This settles most grazing cables; the other candidates go to FCL.
 - Near sets: voxel masks, built once per mesh and distance, holding every point within a distance
   of the surface (lattice samples of the surface, dilated; a superset, in float64). A segment can
-  lie inside one prism only if both its ends are within T_seg = sqrt(3) R + NEAR_MARGIN of the
-  surface: those go to FCL (for a cable, only when its pulley is that near). The platform goes
-  to FCL where D is within r_platform + SHELL_PAD of the surface, and is free elsewhere.
+  lie inside one prism only if both its ends are within T_seg = sqrt(3) R + NEAR_MARGIN (or the
+  platform's distance, if larger: one grid then serves both) of the surface: those go to FCL
+  (for a cable, only when its pulley is that near). The platform goes to FCL where D is within
+  r_platform + SHELL_PAD of the surface, and is free elsewhere.
 
 All segment parts (cables, rod) of one obstacle go through these steps together, in one set of
 numpy calls and embree queries; FCL then runs in part order, only for a point and part that is
@@ -66,13 +68,14 @@ undecided while no lower part is known to collide.
 Exact: whatever FCL says for undecided points (the reference's query), the analytic verdicts for
 primitives (certified to PAD = 1e-5 m), the mesh verdicts except within about RAY_GUARD = 1e-5 m
 of a contact boundary (crossing rays) and SHELL_PAD = 1e-4 m of the surface (shell rays), where
-embree's float32 could matter; the design keeps every such point on the FCL side. Valid for
-body-frame coordinates up to ~100 m (embree works relative to each mesh's bounding-box centre).
+embree's float32 could matter (generator lines stay PAD inside the cylinder); the design keeps
+every such point on the FCL side. Valid for body-frame coordinates up to ~100 m (embree works
+relative to each mesh's bounding-box centre).
 """
 
 import math
-from functools import lru_cache
 from collections import OrderedDict
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
