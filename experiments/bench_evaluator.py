@@ -98,8 +98,8 @@ def paper_grid(scene_path: Path, quick: bool, repeats: int, out) -> dict:
     out(f"  STL maps       {meshing * 1e3:8.1f} ms   (map_meshes: 3 maps for D + 3 for E, min of {repeats})")
 
     rng = np.random.default_rng(0)
-    if quick:
-        subset = np.sort(rng.choice(n, size=min(QUICK_POINTS, n), replace=False))
+    if quick and n > QUICK_POINTS:
+        subset = np.sort(rng.choice(n, size=QUICK_POINTS, replace=False))
         reference, seconds, _ = timed(lambda: check_points(scene, fast.points[subset], "reference"))
         reference_seconds = seconds * n / len(subset)
         how = f"EXTRAPOLATED from {len(subset):,} random grid points ({seconds:.2f} s measured)"
@@ -112,10 +112,10 @@ def paper_grid(scene_path: Path, quick: bool, repeats: int, out) -> dict:
     ratio_maps = (reference_seconds + meshing) / (warm + meshing)
     out(f"  ratio reference/fast: {ratio:,.0f}x warm (target 1000x), {ratio_cold:,.0f}x cold; "
         f"with the STL maps on both sides {ratio_maps:,.0f}x (target 300x)")
-    agreement = _agreement(scene, fast, reference, subset, quick, out)
+    agreement = _agreement(scene, fast, reference, subset, out)
     return {
         "points": n, "fast_cold_s": cold, "fast_warm_s": warm, "fast_warm_median_s": warm_median,
-        "meshing_s": meshing, "reference_s": reference_seconds, "reference_extrapolated": quick,
+        "meshing_s": meshing, "reference_s": reference_seconds, "reference_extrapolated": len(subset) < n,
         "ratio": ratio, "ratio_cold": ratio_cold, "ratio_with_maps": ratio_maps, "stages_ms": {k: v * 1e3 for k, v in fast_stages.items()},
         **agreement,
     }
@@ -125,9 +125,10 @@ def _triangles(scene) -> int:
     return sum(len(o.local_mesh().faces) for o in scene.obstacles if o.kind == "mesh")
 
 
-def _agreement(scene, fast, reference, subset, quick, out) -> dict:
+def _agreement(scene, fast, reference, subset, out) -> dict:
     from mss.evaluate import check_points
 
+    quick = len(subset) < len(fast.points)
     where = "on the subset" if quick else "on the whole grid"
     keys = ("collision_free", "force_feasible", "kinematic_ok", "feasible")
     equal = {key: float(np.mean(getattr(fast, key)[subset] == getattr(reference, key))) for key in keys}

@@ -264,21 +264,19 @@ class PointSet:
 def _segment_box_interval(start, axis, half):
     """[s0, s1] within [0, 1] where start + s axis (columns) lies in |x| <= half (s0 > s1: never).
 
-    `half` is (3,) or (3, K). A segment lying exactly on a face plane of the box counts as
-    missing it; the callers grow the box by PAD beyond anything that matters.
+    `half` is (3,) or broadcasts against the columns. A segment lying exactly on a face plane of
+    the box counts as missing it; the callers grow the box by PAD beyond anything that matters.
+    An axis component of 0 gives +-inf (or NaN, ignored by fmax/fmin) for its slab.
     """
     half = np.asarray(half, dtype=float)
-    half = half[:, None] if half.ndim == 1 else half
-    shape = np.broadcast_shapes(start.shape, axis.shape)[1:]
-    s0 = np.zeros(shape)
-    s1 = np.ones(shape)
+    if half.ndim == 1:
+        half = half.reshape((3,) + (1,) * (np.ndim(start) - 1))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         inverse = 1.0 / axis
-        for c in range(3):
-            t1 = (-half[c] - start[c]) * inverse[c]
-            t2 = (half[c] - start[c]) * inverse[c]
-            np.fmax(s0, np.fmin(t1, t2), out=s0)
-            np.fmin(s1, np.fmax(t1, t2), out=s1)
+        t1 = (-half - start) * inverse
+        t2 = (half - start) * inverse
+    s0 = np.fmax(np.fmax.reduce(np.fmin(t1, t2), axis=0), 0.0)
+    s1 = np.fmin(np.fmin.reduce(np.fmax(t1, t2), axis=0), 1.0)
     return s0, s1
 
 
