@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import sys
 from pathlib import Path
 
 from rich.console import Console
@@ -85,7 +86,7 @@ def optimise(
             candidates = run.execute()
     except KeyboardInterrupt:
         write_candidates_csv(run_dir / "candidates.csv", journal.candidates(), run.space.names)
-        console.print(f"interrupted; the journal is intact. Resume with: mss-layout optimise {experiment_path} --out {run_dir} --resume")
+        print(f"mss-layout optimise: interrupted; the journal is intact. Resume with: mss-layout optimise {experiment_path} --out {run_dir} --resume", file=sys.stderr)
         return 130
     finally:
         if recorder is not None:

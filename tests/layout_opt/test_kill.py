@@ -58,19 +58,22 @@ def test_sigkill_at_random_moments_then_resume_loses_and_changes_nothing(tmp_pat
 
 def test_ctrl_c_stops_cleanly_says_how_to_resume_and_loses_nothing(tmp_path):
     experiment = write_experiment(tmp_path)
+    long_run = ("--budget", "60")  # long enough that the signal lands mid-run
     reference = tmp_path / "reference"
-    assert _optimise(experiment, reference).wait(timeout=300) == 0
+    assert _optimise(experiment, reference, *long_run).wait(timeout=300) == 0
     run_dir = tmp_path / "interrupted"
-    process = _optimise(experiment, run_dir, "--workers", "2")
+    process = _optimise(experiment, run_dir, "--workers", "2", *long_run)
     while process.poll() is None and _finished(run_dir) < 3:
         time.sleep(0.01)
+    assert process.poll() is None, "the run ended before it could be interrupted"
     process.send_signal(signal.SIGINT)
     assert process.wait(timeout=120) == 130
     stderr = process.stderr.read().decode()
-    assert "Traceback" not in stderr
-    assert _finished(run_dir) >= 3
+    assert "Traceback" not in stderr and "journal is intact" in stderr and "--resume" in stderr
+    interrupted_at = _finished(run_dir)
+    assert 3 <= interrupted_at < 60
     finish = subprocess.run(
-        [sys.executable, "-m", "layout_opt.cli", "optimise", str(experiment), "--out", str(run_dir), "--budget", BUDGET, "--resume"],
+        [sys.executable, "-m", "layout_opt.cli", "optimise", str(experiment), "--out", str(run_dir), *long_run, "--resume"],
         capture_output=True, text=True, env=os.environ | {"PYTHONPATH": os.getcwd()},
     )
     assert finish.returncode == 0, finish.stderr
