@@ -9,7 +9,6 @@ this run, the ratio, and whether the two results agree on every point.
 
 import argparse
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +17,7 @@ import trimesh
 from mss.collision import collisions, collisions_reference, obstacle_collisions
 from mss.grid import workspace_grid
 from mss.scene import MSS, Obstacle, Pose, Pulley, Scene, Workspace, load_scene
+from mss.timing import timed
 
 PULLEYS = [(-0.5, -0.5, 3.5), (6.0, -0.5, 3.5), (6.0, 5.5, 3.5), (-0.5, 5.5, 3.5)]
 
@@ -54,29 +54,19 @@ def benchmark_scene(folder: Path) -> Scene:
     return Scene(name="bench-collision", mss=mss, workspace=workspace, obstacles=obstacles)
 
 
-def timed(run, repeats: int = 1):
-    """(result, smallest wall time in [s]) over `repeats` runs."""
-    best = np.inf
-    for _ in range(repeats):
-        start = time.perf_counter()
-        result = run()
-        best = min(best, time.perf_counter() - start)
-    return result, best
-
-
 def report(scene: Scene, reference: bool) -> None:
     points = workspace_grid(scene.workspace).points
     print(f"scene {scene.name}: {len(points)} grid points, {len(scene.mss.pulleys)} pulleys, "
           f"{len(scene.obstacles)} obstacles ({', '.join(o.kind for o in scene.obstacles)})")
-    _, cold = timed(lambda: collisions(scene, points))
-    fast, warm = timed(lambda: collisions(scene, points), repeats=10)
+    _, cold, _ = timed(lambda: collisions(scene, points))
+    fast, warm, _ = timed(lambda: collisions(scene, points), repeats=10)
     print(f"  collisions: cold {cold * 1e3:.1f} ms (builds per-mesh caches), warm {warm * 1e3:.1f} ms")
     for obstacle in scene.obstacles:
-        column, seconds = timed(lambda: obstacle_collisions(obstacle, scene.mss, points), repeats=10)
+        column, seconds, _ = timed(lambda: obstacle_collisions(obstacle, scene.mss, points), repeats=10)
         print(f"    {obstacle.name:18s} {obstacle.kind:8s} {seconds * 1e3:6.1f} ms  blocks {int((column >= 0).sum())}")
     print(f"  collision-free fraction {fast.collision_free.mean():.4f}")
     if reference:
-        slow, seconds = timed(lambda: collisions_reference(scene, points))
+        slow, seconds, _ = timed(lambda: collisions_reference(scene, points))
         same = np.ones(len(points), dtype=bool)
         for name in fast._fields:
             a, b = getattr(fast, name), getattr(slow, name)

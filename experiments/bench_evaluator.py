@@ -29,7 +29,6 @@ import argparse
 import json
 import math
 import resource
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -38,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mss.timing import timed
+
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_SCENE = REPO / "scenes" / "oos_lab" / "scene.yaml"
 QUICK_POINTS = 2000
@@ -45,18 +46,6 @@ GRID_TARGETS = (1_000, 10_000, 100_000, 1_000_000)
 ICOSPHERE_SUBDIVISIONS = (1, 2, 3, 4, 5, 6)  # 80 .. 81,920 triangles
 SEARCH_CANDIDATES = 40
 RADIUS_CHANGE = 0.001  # [m] the re-check of disagreeing points
-
-
-def timed(call, repeats: int = 1):
-    """(result of the fastest call, smallest wall time [s], median [s]) over `repeats` calls."""
-    times, best = [], None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        result = call()
-        times.append(time.perf_counter() - start)
-        if times[-1] == min(times):
-            best = result
-    return best, min(times), statistics.median(times)
 
 
 def resized(scene, change: float):

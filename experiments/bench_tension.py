@@ -6,11 +6,11 @@ the ratio measured in this run and the largest margin difference between them.
 """
 
 import argparse
-import time
 
 import numpy as np
 
 from mss.tension import tension_margin, tension_margin_reference
+from mss.timing import timed
 
 PULLEYS = np.array([(-0.5, -0.5, 3.5), (6.0, -0.5, 3.5), (6.0, 5.5, 3.5), (-0.5, 5.5, 3.5)])
 FIFTH_PULLEY = (2.75, 2.5, 3.6)
@@ -24,16 +24,6 @@ def directions(pulleys: np.ndarray, points: np.ndarray) -> np.ndarray:
     return cables / np.linalg.norm(cables, axis=2, keepdims=True)
 
 
-def timed(run, repeats: int = 1):
-    """(result, smallest wall time in [s]) over `repeats` runs."""
-    best = np.inf
-    for _ in range(repeats):
-        start = time.perf_counter()
-        result = run()
-        best = min(best, time.perf_counter() - start)
-    return result, best
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--points", type=int, default=24_000)
@@ -43,9 +33,9 @@ def main() -> None:
     for name, pulleys, repeats in (("4 cables", PULLEYS, 20),
                                    ("5 cables", np.vstack([PULLEYS, FIFTH_PULLEY]), 1)):
         u = directions(pulleys, points)
-        fast, fast_time = timed(lambda: tension_margin(u, LIMITS, FORCE), repeats)
+        fast, fast_time, _ = timed(lambda: tension_margin(u, LIMITS, FORCE), repeats)
         subset = u[: args.reference_points]
-        reference, reference_time = timed(lambda: tension_margin_reference(subset, LIMITS, FORCE))
+        reference, reference_time, _ = timed(lambda: tension_margin_reference(subset, LIMITS, FORCE))
         n_reference = len(reference.margin)
         per_point = reference_time / n_reference
         difference = np.abs(fast.margin[: n_reference] - reference.margin).max()
