@@ -16,7 +16,15 @@ BUDGET = "14"
 
 def _optimise(experiment, run_dir, *extra):
     command = [sys.executable, "-m", "layout_opt.cli", "optimise", str(experiment), "--out", str(run_dir), "--budget", BUDGET, *extra]
-    return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=os.environ | {"PYTHONPATH": os.getcwd()})
+    return subprocess.Popen(
+        command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=os.environ | {"PYTHONPATH": os.getcwd()},
+        preexec_fn=_default_sigint,
+    )
+
+
+def _default_sigint():
+    """Ctrl-C as a terminal gives it: a shell running us in the background may have ignored SIGINT."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _finished(run_dir) -> int:
