@@ -25,30 +25,45 @@ def package_version() -> str:
         return "unknown"
 
 
-def summary(maps: FeasibilityMaps, scene_name: str, scene_path: Path, method: str) -> dict:
-    """The evaluate summary (see the README): volumes, counts, grid and what blocks."""
+def summary(maps: FeasibilityMaps, scene_name: str, scene_path: Path, method: str, exact_volume: float | None = None) -> dict:
+    """The evaluate summary (see the README): volumes, counts, grid and what blocks.
+
+    `exact_volume` [m^3], W_c of the exact collision map, adds `exact_volume_m3` after `volume_m3`.
+    """
     grid = maps.grid
-    return {
+    data = {
         "scene": scene_name,
         "scene_sha256": hashlib.sha256(Path(scene_path).read_bytes()).hexdigest(),
         "version": package_version(),
         "method": method,
         "grid": {"shape": list(grid.shape), "count": grid.count, "spacing": [float(s) for s in grid.spacing]},
         "volume_m3": maps.volumes,
-        "counts": maps.counts,
-        "blocked_by": maps.blocked_by,
     }
+    if exact_volume is not None:
+        data["exact_volume_m3"] = {"collision_infeasible": float(exact_volume)}
+    data["counts"] = maps.counts
+    data["blocked_by"] = maps.blocked_by
+    return data
 
 
 def json_bytes(data) -> bytes:
     return (json.dumps(data, indent=2) + "\n").encode("utf-8")
 
 
-def write_evaluation(folder: Path, maps: FeasibilityMaps, summary_data: dict, inflate: float, coupling_offset: float) -> dict:
-    """Write the evaluate outputs into `folder` (which exists); return the seconds per stage."""
+def write_evaluation(
+    folder: Path, maps: FeasibilityMaps, summary_data: dict, inflate: float, coupling_offset: float, collision_mesh=None
+) -> dict:
+    """Write the evaluate outputs into `folder` (which exists); return the seconds per stage.
+
+    `collision_mesh` (the exact W_c mesh) replaces the grid's collision_map (and, shifted down by
+    the coupling offset, collision_map_E).
+    """
     timings = dict(maps.timings)
     start = time.perf_counter()
     meshes = map_meshes(maps, inflate=inflate, coupling_offset=coupling_offset)
+    if collision_mesh is not None:
+        meshes["collision_map"] = collision_mesh
+        meshes["collision_map_E"] = collision_mesh.copy().apply_translation([0.0, 0.0, -coupling_offset])
     timings["meshing"] = time.perf_counter() - start
     start = time.perf_counter()
     for stem, mesh in meshes.items():

@@ -18,6 +18,10 @@ def register(sub):
     p.add_argument("--inflate", type=float, default=0.0, metavar="M", help="grow the STL maps by M metres (default 0)")
     p.add_argument("--rrd", type=Path, metavar="FILE", help="also record the scene for the rerun viewer (open with: rerun FILE)")
     p.add_argument("--max-points", type=int, default=DEFAULT_MAX_POINTS, help=f"refuse larger grids (default {DEFAULT_MAX_POINTS:,})")
+    p.add_argument(
+        "--collision-map", choices=("grid", "exact"), default="grid",
+        help="collision_map.stl from the grid (default) or the exact mesh of mss.exact_map (slower; adds exact_volume_m3)",
+    )
     p.set_defaults(run=run)
 
 
@@ -30,6 +34,8 @@ def run(args, console: Console) -> int:
 
     if not (args.inflate >= 0):
         raise UsageError(f"--inflate: must be a length >= 0 in metres, got {args.inflate}")
+    if args.collision_map == "exact" and args.inflate > 0:
+        raise UsageError("--inflate: applies to grid maps only; with --collision-map exact leave it at 0")
     if args.rrd is not None and (args.rrd.is_dir() or args.rrd.suffix != ".rrd"):
         raise UsageError(f"--rrd: '{args.rrd}' must be a file path ending in .rrd (not a folder)")
     scene = load_scene(args.scene)
@@ -37,8 +43,16 @@ def run(args, console: Console) -> int:
     _prepare_folder(args.out)
     with stage_progress(console, enabled=args.method == "reference") as progress:
         maps = evaluate(scene, args.method, progress=progress)
-    data = summary(maps, scene.name, args.scene, args.method)
-    timings = write_evaluation(args.out, maps, data, args.inflate, scene.mss.coupling_offset)
+    exact = None
+    if args.collision_map == "exact":
+        from mss.exact_map import exact_collision_map
+
+        exact = exact_collision_map(scene)
+        maps.timings["exact_collision_map"] = sum(exact.timings.values())
+    data = summary(maps, scene.name, args.scene, args.method, exact_volume=None if exact is None else exact.volume)
+    timings = write_evaluation(
+        args.out, maps, data, args.inflate, scene.mss.coupling_offset, collision_mesh=None if exact is None else exact.mesh
+    )
     _print_volumes(console, data, timings, args.out)
     if args.rrd is not None:
         from ..recording import record_scene
@@ -65,6 +79,8 @@ def _print_volumes(console: Console, data: dict, timings: dict, out: Path) -> No
     for key, volume in data["volume_m3"].items():
         table.add_row(key.replace("_", " "), f"{volume:.3f}", f"{volume / workspace:6.1%}", str(data["counts"][key]))
     console.print(table)
+    if "exact_volume_m3" in data:
+        console.print(f"exact collision map (collision_map.stl): {data['exact_volume_m3']['collision_infeasible']:.4f} m^3")
     blocking = ", ".join(f"{name} {count}" for name, count in data["blocked_by"].items())
     console.print(f"points blocked by: {blocking or 'nothing'}")
     console.print("seconds: " + ", ".join(f"{stage} {seconds:.3f}" for stage, seconds in timings.items()))

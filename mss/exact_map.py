@@ -1,0 +1,677 @@
+"""The exact collision map W_c of fixed pulleys: one closed mesh, independent of any grid.
+
+Data form: convex pieces as vertex arrays (k, 3) in the lab frame [m]; solids as manifold3d
+`Manifold`s; the result an `ExactCollisionMap` holding a closed, outward-wound `trimesh.Trimesh`
+clipped to the workspace box, its volume [m^3] and the stated bounds.
+
+What is built (DESIGN.md, collision paragraph). With the pulleys fixed, a position D collides
+with obstacle O when
+
+- cable i touches O: the segment D -> P_i comes within the cable radius r_c of O, i.e. D lies in
+  the *shadow* of O + ball(r_c) cast by a point light at P_i, the set
+  {P_i + t (x - P_i) : x in O + ball(r_c), t >= 1}, which contains the grown obstacle itself;
+- the platform sphere touches O: D in O + ball(r_p);
+- the coupling rod (if `coupling_diameter` is set and the offset is positive) touches O: D in
+  O + Z, Z the vertical cylinder of the rod radius from 0 up to +offset (the rod hangs from D);
+
+W_c is the union of these sets over cables and obstacles, intersected with the workspace box.
+
+How. Every obstacle is cut into convex pieces C (a box is one piece; a cylinder is a prism on a
+polygon that contains its circle; a sphere is a polytope that contains it; a mesh is cut exactly
+into convex pieces by planes through its reflex edges, `convex_pieces`). For convex C and a
+convex polytope Q containing the ball, C + Q = hull(vertices of C + vertices of Q). The shadow of
+a convex K from P (P outside K) is convex too, and hull(K, P + T (K - P)) is exactly its part
+{P + t (x - P) : x in K, 1 <= t <= T}, which holds every shadow point within R of P once
+T >= R / dist(P, K): so every piece gives one convex hull per cable, clipped to the box. The union of all of them (manifold3d, a balanced tree in space-filling-curve
+order) is the map, and its volume is the mesh's exact volume. A piece that the plane cutting
+cannot make convex is handled per triangle instead: for a closed mesh X and P outside,
+shadow(X + Q) is the union of the shadows of tri + Q over the triangles that face P (or are edge
+on), and X + Q = X plus the union of tri + Q over all triangles; both exact.
+
+What is exact and the conservative bound. The map is exact for the obstacle meshes as given and
+for capsule-shaped cables, except that every ball and circle is replaced by a polytope that
+contains it: the ball of radius r by an icosphere scaled so that its faces are at distance r
+from the centre, whose vertices are at most r + `GROWTH_TOLERANCE` from it (the coarsest of
+subdivisions 1..5 that is fine enough; for the bundled lab's 10 mm cable that is 0.18 mm, for its
+25 mm platform 0.45 mm); a circle likewise by a regular polygon. So, with W(r_c, r_p, r_rod)
+the true set for those radii and delta the stated excess (`ExactCollisionMap.excess`, each at most
+GROWTH_TOLERANCE = 0.5 mm unless a ball is too big for subdivision 5):
+
+    W(r_c, r_p, r_rod) within the box  <=  map  <=  W(r_c + delta_c, r_p + delta_p, r_rod + delta_rod)
+
+with cylinder and sphere obstacles grown by their own delta_o. In D space the platform and rod
+parts are off by at most their delta; a cable shadow by at most delta_c |D - P| / |x - P| (x where
+the cable meets the obstacle), reported as `d_space_bound` (the worst such lever over the box).
+Convex pieces of a mesh stand for themselves by their hulls: a piece counts as convex when no
+edge bends inwards by more than `REFLEX_TOLERANCE` (1 um; the float32 noise of mesh files) and
+its hull adds at most that mean thickness, or, where plane cutting cannot go on (slivers at
+junctions), when its hull lies within `HULL_TOLERANCE` (50 um) of it at HULL_SAMPLES sampled
+points; the largest such distance is reported as the obstacle's excess. Everything else is
+handled per triangle, exactly.
+
+The cables of the reference (`mss.collision_reference`) are flat-ended cylinders; the capsule
+used here differs only by its two end caps: the cap at D lies inside the platform sphere when
+r_p >= r_c (otherwise the map is conservative there by r_c), and the cap at P_i matters only
+when P_i is within r_c of an obstacle, in which case every D collides anyway in this model (the
+map is then the whole box, flagged by `pulley_blocked`).
+
+Cost (bundled lab, 2 cores, `experiments/exact_map_convergence.py`): about 30 s cold, 20-25 s
+with the meshes' decomposition cached (it is kept with each mesh, so a moved obstacle reuses
+it), against about 20 ms for the grid fast path `mss.collision.collisions`: the exact map is for
+the final maps of a chosen layout, not for the optimiser's inner loop.
+"""
+
+import math
+import multiprocessing
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import manifold3d as m3d
+import numpy as np
+import trimesh
+
+from .collision_reference import has_coupling_rod, mesh_cache
+
+GROWTH_TOLERANCE = 5e-4  # [m] a containing polytope exceeds its ball or circle by at most this
+MAX_SPHERE_SUBDIVISIONS = 5  # icosphere subdivisions: 5 has 10,242 vertices
+REFLEX_TOLERANCE = 1e-6  # [m] a vertex this little beyond a neighbour face's plane counts as flat
+PLANE_TOLERANCE = 1e-7  # [m] a reflex edge within this of a cutting plane lies in it
+MAX_CUT_TRIES = 40  # candidate planes tried on one piece before it goes per triangle
+MAX_CUTS = 5000  # plane cuts per obstacle; what is left after them goes per triangle
+MIN_PIECE_VOLUME = 1e-15  # [m^3] a cut must leave at least this much on both sides
+HULL_TOLERANCE = 5e-5  # [m] a piece that cutting cannot improve is taken as convex if its hull is this close
+HULL_SAMPLES = 4000  # random surface points (besides vertices, edge midpoints, face centres) for that test
+FAR_MARGIN = 1.01  # the far copy of a shadow lies 1 % beyond the farthest box corner
+PARALLEL_FROM = 200  # grown pieces from which the per-cable unions run in worker processes
+
+
+class ExactMapError(RuntimeError):
+    """manifold3d refused a solid (not a manifold): a bug or a broken mesh, not user input."""
+
+
+@dataclass(frozen=True)
+class ExactCollisionMap:
+    """W_c as a closed mesh clipped to the workspace box, with its exact volume and bounds.
+
+    mesh: closed, outward-wound triangle mesh in the lab frame [m] (empty if W_c is empty).
+    volume: [m^3] of the mesh, exact for it (manifold3d).
+    excess: [m] how far each stated radius may be exceeded: "cable", "platform", "rod" and
+        "obstacle:<name>" for primitives replaced by polytopes and for meshes whose nearly convex
+        pieces stand as their hulls (absent: exact, e.g. a box).
+    d_space_bound: [m] per cable, the largest distance in D space by which its shadow may exceed
+        the true one (excess times the lever |D - P| / |x - P|, bounded over the box).
+    pulley_blocked: indices of cables whose pulley lies in a grown obstacle (map = whole box).
+    pieces: convex pieces per obstacle and "per_triangle" pieces used.
+    timings: seconds per stage.
+    """
+
+    mesh: trimesh.Trimesh
+    volume: float
+    excess: dict
+    d_space_bound: dict
+    pulley_blocked: tuple
+    pieces: dict
+    timings: dict = field(default_factory=dict, compare=False)
+
+    def contains(self, points) -> np.ndarray:
+        """(N,) bool: points inside the map (embree; undefined within ~1e-6 m of its surface)."""
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        if len(self.mesh.faces) == 0:
+            return np.zeros(len(points), dtype=bool)
+        return np.asarray(self.mesh.contains(points), dtype=bool)
+
+    def surface_distance(self, points) -> np.ndarray:
+        """(N,) unsigned distance [m] from each point to the map's surface (inf if it is empty)."""
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        if len(self.mesh.faces) == 0:
+            return np.full(len(points), np.inf)
+        _, distance, _ = trimesh.proximity.closest_point(self.mesh, points)
+        return np.asarray(distance, dtype=float)
+
+
+# --- manifold3d <-> arrays --------------------------------------------------------------------
+
+
+def to_manifold(vertices, faces) -> m3d.Manifold:
+    """A closed triangle mesh (float64 vertices, outward winding) as a manifold3d solid."""
+    solid = m3d.Manifold(
+        m3d.Mesh64(vert_properties=np.array(vertices, dtype=np.float64, order="C"), tri_verts=np.array(faces, dtype=np.uint64, order="C"))
+    )
+    if solid.status() != m3d.Error.NoError or solid.is_empty():
+        raise ExactMapError(f"mesh is not a closed manifold for manifold3d ({solid.status()})")
+    return solid
+
+
+def manifold_arrays(solid: m3d.Manifold) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (n, 3) float64, faces (k, 3) int64) of a solid."""
+    mesh = solid.to_mesh64()
+    return np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3], np.asarray(mesh.tri_verts, dtype=np.int64)
+
+
+def manifold_trimesh(solid: m3d.Manifold) -> trimesh.Trimesh:
+    vertices, faces = manifold_arrays(solid)
+    return trimesh.Trimesh(vertices, faces, process=False)
+
+
+def hull(points) -> m3d.Manifold:
+    return m3d.Manifold.hull_points(np.ascontiguousarray(points, dtype=np.float64))
+
+
+def box_solid(box_min, box_max) -> m3d.Manifold:
+    box_min, box_max = np.asarray(box_min, float), np.asarray(box_max, float)
+    return m3d.Manifold.cube(tuple(box_max - box_min)).translate(tuple(box_min))
+
+
+# --- polytopes that contain balls and circles --------------------------------------------------
+
+
+@lru_cache(maxsize=None)
+def _unit_icosphere(subdivisions: int) -> tuple[np.ndarray, float]:
+    """Icosphere vertices scaled so every face is at distance 1 from the centre; circumradius."""
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions, radius=1.0)
+    triangles = sphere.vertices[sphere.faces]
+    normals = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    inradius = np.abs(np.einsum("ij,ij->i", normals, triangles[:, 0])).min()
+    vertices = sphere.vertices / inradius
+    vertices.flags.writeable = False
+    return vertices, float(np.linalg.norm(vertices, axis=1).max())
+
+
+def containing_ball(radius: float, tolerance: float = GROWTH_TOLERANCE) -> tuple[np.ndarray, float]:
+    """Vertices (k, 3) of a polytope containing the ball of `radius` [m] at 0, and its excess [m].
+
+    The coarsest icosphere (subdivisions 1..MAX_SPHERE_SUBDIVISIONS) whose circumradius exceeds
+    `radius` by at most `tolerance`, or the finest one.
+    """
+    for subdivisions in range(1, MAX_SPHERE_SUBDIVISIONS + 1):
+        vertices, circumradius = _unit_icosphere(subdivisions)
+        if radius * (circumradius - 1.0) <= tolerance:
+            break
+    return vertices * radius, radius * (circumradius - 1.0)
+
+
+def containing_polygon(radius: float, tolerance: float = GROWTH_TOLERANCE) -> tuple[np.ndarray, float]:
+    """Vertices (k, 2) of a regular polygon containing the circle of `radius` [m], its excess [m]."""
+    sections = 8
+    while radius * (1.0 / math.cos(math.pi / sections) - 1.0) > tolerance and sections < 4096:
+        sections *= 2
+    outer = radius / math.cos(math.pi / sections)
+    angles = 2.0 * math.pi * np.arange(sections) / sections
+    return np.stack([outer * np.cos(angles), outer * np.sin(angles)], axis=1), outer - radius
+
+
+def minkowski_points(vertices, offsets) -> np.ndarray:
+    """All sums (k * q, 3) of `vertices` (k, 3) and `offsets` (q, 3): hull = Minkowski sum."""
+    return (np.asarray(vertices, float)[:, None, :] + np.asarray(offsets, float)[None, :, :]).reshape(-1, 3)
+
+
+# --- obstacles as convex pieces ---------------------------------------------------------------
+
+
+@dataclass
+class ObstaclePieces:
+    """An obstacle as convex pieces in the lab frame [m].
+
+    convex: vertex arrays (k, 3), each the vertices of one convex piece.
+    triangles: (n, 3, 3) faces of the parts that plane cutting left non-convex (`leftovers`,
+        closed meshes as (vertices, faces)), outward by their winding; handled per triangle.
+    excess: [m] how far the pieces may exceed the true obstacle (a cylinder's polygon; a mesh's
+        nearly convex pieces taken as their hulls, sampled).
+    sphere_radius: [m] for a sphere obstacle (grown as one ball about `centre`), else None.
+    """
+
+    name: str
+    convex: list
+    triangles: np.ndarray
+    leftovers: list
+    excess: float = 0.0
+    sphere_radius: float | None = None
+    centre: np.ndarray | None = None
+
+
+def obstacle_pieces(obstacle, tolerance: float = GROWTH_TOLERANCE) -> ObstaclePieces:
+    """Convex pieces of one scene obstacle in the lab frame.
+
+    A mesh is decomposed once in its own frame (cached with the mesh, so moving the obstacle
+    costs only a transform).
+    """
+    transform = obstacle.transform
+    rotation, origin = transform[:3, :3], transform[:3, 3]
+
+    def to_lab(points):
+        return np.asarray(points, float) @ rotation.T + origin
+
+    no_triangles = np.zeros((0, 3, 3))
+    if obstacle.kind == "box":
+        half = np.asarray(obstacle.box, float) / 2
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float) * half
+        return ObstaclePieces(obstacle.name, [to_lab(corners)], no_triangles, [])
+    if obstacle.kind == "cylinder":
+        polygon, excess = containing_polygon(obstacle.cylinder.radius, tolerance)
+        half = obstacle.cylinder.length / 2
+        prism = np.vstack([np.column_stack([polygon, np.full(len(polygon), z)]) for z in (-half, half)])
+        return ObstaclePieces(obstacle.name, [to_lab(prism)], no_triangles, [], excess)
+    if obstacle.kind == "sphere":
+        return ObstaclePieces(obstacle.name, [], no_triangles, [], 0.0, obstacle.sphere.radius, origin.copy())
+    convex, leftovers, hull_excess = mesh_pieces(obstacle.local_mesh())
+    leftovers = [(to_lab(vertices), faces) for vertices, faces in leftovers]
+    triangles = np.concatenate([vertices[faces] for vertices, faces in leftovers]) if leftovers else no_triangles
+    return ObstaclePieces(obstacle.name, [to_lab(v) for v in convex], triangles, leftovers, hull_excess)
+
+
+def mesh_pieces(mesh: trimesh.Trimesh) -> tuple[list, list]:
+    """`convex_pieces` of a closed mesh in its own frame, cached with the (read-only) mesh.
+
+    Returns (convex vertex arrays, leftovers as (vertices, faces), hull excess [m]).
+    """
+    cache = mesh_cache(mesh)
+    if "exact_map_pieces" not in cache:
+        convex, leftovers, excess = convex_pieces(to_manifold(mesh.vertices, mesh.faces))
+        cache["exact_map_pieces"] = (convex, [manifold_arrays(piece) for piece in leftovers], excess)
+    return cache["exact_map_pieces"]
+
+
+def convex_pieces(solid: m3d.Manifold) -> tuple[list, list, float]:
+    """Cut a closed solid into convex pieces by planes through its reflex edges.
+
+    Returns (vertex arrays (k, 3) of convex pieces, closed solids left non-convex, the largest
+    sampled distance [m] by which an accepted piece's hull exceeds it). The pieces
+    are exact: their union is the solid (manifold3d's split is exact up to rounding). A cut plane
+    is the plane of a face next to a reflex edge (oriented so that faces lying in it stay with
+    their own side) or the bisector of the edge's two faces, whichever holds the most reflex
+    edges; each cut removes at least the edge it was chosen for (the classic notch cutting).
+    Adjacent convex pieces whose union is convex are merged afterwards. A piece is taken as
+    convex when no edge bends inwards by more than REFLEX_TOLERANCE and its hull adds at most
+    that mean thickness, or when its hull lies within HULL_TOLERANCE of it (sampled); the rest
+    are returned as leftovers (to be handled per triangle, exactly).
+    """
+    convex, leftovers, stack, cuts, excess = [], [], [solid], 0, 0.0
+    while stack:
+        piece = stack.pop()
+        if cuts >= MAX_CUTS:
+            leftovers.append(piece)
+            continue
+        tm = manifold_trimesh(piece)
+        notches = reflex_edges(tm)
+        if len(notches) == 0 and _hull_excess(piece) <= REFLEX_TOLERANCE * piece.surface_area():
+            convex.append(piece)
+            excess = max(excess, REFLEX_TOLERANCE)
+            continue
+        if len(notches) == 0:
+            distance = _hull_distance(piece, tm)
+            if distance <= HULL_TOLERANCE:
+                convex.append(piece)
+                excess = max(excess, distance)
+            else:
+                leftovers.append(piece)
+            continue
+        for normal, offset in _cut_planes(tm, notches)[:MAX_CUT_TRIES]:
+            halves = _clean_split(piece, normal, offset)
+            if halves is not None:
+                cuts += 1
+                for half in halves:
+                    stack.extend(half.decompose())
+                break
+        else:
+            distance = _hull_distance(piece, tm)
+            if distance <= HULL_TOLERANCE:
+                convex.append(piece)
+                excess = max(excess, distance)
+            else:
+                leftovers.append(piece)
+    vertices = merge_convex([manifold_arrays(piece)[0] for piece in convex], [piece.volume() for piece in convex])
+    return vertices, leftovers, excess
+
+
+def reflex_edges(tm: trimesh.Trimesh) -> np.ndarray:
+    """Indices into `tm.face_adjacency` of the edges bent inwards by more than REFLEX_TOLERANCE.
+
+    For each edge, the vertex of each face not on the edge is measured against the plane of the
+    other face; a face thinner than 1e-9 m (a sliver: its normal is rounding noise) is not used
+    as the plane.
+    """
+    adjacency = tm.face_adjacency
+    if len(adjacency) == 0:
+        return np.zeros(0, dtype=np.int64)
+    edge_length = np.linalg.norm(np.diff(tm.vertices[tm.edges_unique], axis=1)[:, 0], axis=1)
+    longest = np.zeros(len(tm.faces))
+    np.maximum.at(longest, np.repeat(np.arange(len(tm.faces)), 3), edge_length[tm.faces_unique_edges.ravel()])
+    thickness = 2.0 * tm.area_faces / np.maximum(longest, 1e-300)
+    height = np.full(len(adjacency), -np.inf)
+    for plane_side in (0, 1):
+        face = adjacency[:, plane_side]
+        other_vertex = tm.face_adjacency_unshared[:, 1 - plane_side]
+        measured = np.einsum("ij,ij->i", tm.vertices[other_vertex] - tm.vertices[tm.faces[face, 0]], tm.face_normals[face])
+        height = np.maximum(height, np.where(thickness[face] > 1e-9, measured, -np.inf))
+    return np.nonzero(height > REFLEX_TOLERANCE)[0]
+
+
+def _clean_split(piece: m3d.Manifold, normal, offset: float):
+    """The two halves of `piece` cut by the plane n . x = offset, or None.
+
+    None if a half would be thinner than MIN_PIECE_VOLUME, or if, in both orientations of the
+    plane, a half keeps a face lying in the plane that faces the other half: that is a
+    zero-thickness flap (a face of the other side left behind), which no later cut can remove.
+    """
+    normal = np.asarray(normal, float)
+    for sign in (1.0, -1.0):
+        halves = piece.split_by_plane(tuple(sign * normal), float(sign * offset))
+        if min(half.volume() for half in halves) <= MIN_PIECE_VOLUME:
+            return None
+        if all(_no_flap(half, direction * sign * normal, sign * offset * direction) for half, direction in zip(halves, (1.0, -1.0))):
+            return halves
+    return None
+
+
+def _no_flap(half: m3d.Manifold, normal: np.ndarray, offset: float) -> bool:
+    """True if every face of `half` lying in the plane n . x = offset faces away from n's side...
+
+    `half` lies on the side n . x >= offset, so its faces in the plane must have outward normal -n.
+    """
+    vertices, faces = manifold_arrays(half)
+    triangles = vertices[faces]
+    in_plane = (np.abs(triangles @ normal - offset) < PLANE_TOLERANCE).all(axis=1)
+    if not in_plane.any():
+        return True
+    cross = np.cross(triangles[in_plane, 1] - triangles[in_plane, 0], triangles[in_plane, 2] - triangles[in_plane, 0])
+    return bool((cross @ normal <= 1e-18).all())
+
+
+def _cut_planes(tm: trimesh.Trimesh, notches: np.ndarray) -> list:
+    """Candidate (normal, offset) planes through reflex edges, most reflex edges held first."""
+    faces = tm.face_adjacency[notches]
+    ends = tm.vertices[tm.face_adjacency_edges[notches]]  # (k, 2, 3)
+    first, second = tm.face_normals[faces[:, 0]], tm.face_normals[faces[:, 1]]
+    bisector = first + second
+    length = np.linalg.norm(bisector, axis=1, keepdims=True)
+    bisector = np.where(length > 1e-12, bisector / np.maximum(length, 1e-300), first)
+    # A face plane's split normal points into its solid: faces lying in the plane stay with it.
+    normals = np.vstack([-first, -second, bisector])
+    offsets = np.einsum("ij,ij->i", normals, np.vstack([ends[:, 0]] * 3))
+    held = (np.abs(normals @ ends[:, 0].T - offsets[:, None]) < PLANE_TOLERANCE) & (
+        np.abs(normals @ ends[:, 1].T - offsets[:, None]) < PLANE_TOLERANCE
+    )
+    count = held.sum(axis=1)
+    is_bisector = np.repeat([0, 0, 1], len(notches))
+    order = np.lexsort((is_bisector, -count))
+    seen, planes = set(), []
+    for k in order:
+        key = (tuple(np.round(normals[k], 9)), round(float(offsets[k]), 9))
+        if key not in seen:
+            seen.add(key)
+            planes.append((normals[k], offsets[k]))
+    return planes
+
+
+def _hull_distance(solid: m3d.Manifold, tm: trimesh.Trimesh) -> float:
+    """Largest distance [m] from sampled points of the hull's surface to the solid `tm` (sampled:
+    vertices, edge midpoints, face centres and HULL_SAMPLES random points, seed 0)."""
+    hull_mesh = manifold_trimesh(m3d.Manifold.batch_hull([solid]))
+    if len(hull_mesh.faces) == 0:
+        return 0.0
+    random_points, _ = trimesh.sample.sample_surface(hull_mesh, HULL_SAMPLES, seed=0)
+    samples = np.vstack([hull_mesh.vertices, hull_mesh.triangles_center, hull_mesh.vertices[hull_mesh.edges_unique].mean(axis=1), random_points])
+    _, distance, _ = trimesh.proximity.closest_point(tm, samples)
+    return float(np.max(distance))
+
+
+def _hull_excess(solid: m3d.Manifold) -> float:
+    return m3d.Manifold.batch_hull([solid]).volume() - solid.volume()
+
+
+def merge_convex(vertices: list, volumes: list) -> list:
+    """Greedily merge pairs of touching convex pieces whose union is convex (hull adds ~0)."""
+    pieces = [(np.asarray(v, float), float(vol)) for v, vol in zip(vertices, volumes)]
+    changed = True
+    while changed and len(pieces) > 1:
+        changed = False
+        low = np.array([v.min(axis=0) for v, _ in pieces]) - 1e-6
+        high = np.array([v.max(axis=0) for v, _ in pieces]) + 1e-6
+        alive = np.ones(len(pieces), dtype=bool)
+        merged = []
+        for a in np.argsort([-vol for _, vol in pieces]):
+            if not alive[a]:
+                continue
+            alive[a] = False
+            points, volume = pieces[a]
+            lo, hi = points.min(axis=0), points.max(axis=0)
+            for b in np.nonzero(alive & (low <= hi).all(axis=1) & (high >= lo).all(axis=1))[0]:
+                joined = hull(np.vstack([points, pieces[b][0]]))
+                union_volume = volume + pieces[b][1]
+                if joined.volume() - union_volume <= REFLEX_TOLERANCE * joined.surface_area():
+                    points, volume = manifold_arrays(joined)[0], union_volume
+                    lo, hi = points.min(axis=0), points.max(axis=0)
+                    alive[b] = False
+                    changed = True
+            merged.append((points, volume))
+        pieces = merged
+    return [v for v, _ in pieces]
+
+
+# --- the sets for each part (pure functions of arrays: they also run in worker processes) -------
+
+
+def grown_hull(points) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Hull of `points`: (vertices (k, 3), unit face normals (f, 3), offsets (f,)), n . x <= h inside."""
+    vertices, faces = manifold_arrays(hull(points))
+    triangles = vertices[faces]
+    normals = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    norms = np.linalg.norm(normals, axis=1)
+    keep = norms > 1e-18
+    normals = normals[keep] / norms[keep, None]
+    return vertices, normals, np.einsum("ij,ij->i", normals, triangles[keep, 0])
+
+
+def pulley_clearance(normals, offsets, pulley) -> float:
+    """max_f (n_f . P - h_f) [m]: a lower bound on dist(P, K) for a convex K; <= 0 if P is in K."""
+    return float(np.max(normals @ np.asarray(pulley, float) - offsets))
+
+
+def shadow_points(vertices, normals, offsets, pulley, reach: float) -> np.ndarray | None:
+    """Points whose hull is the shadow of the convex K (hull of `vertices`) from `pulley`, out to `reach`.
+
+    None if the pulley lies in K (every D is in its shadow). The points are K's vertices and
+    P + T (v - P) with T = reach / s, s = `pulley_clearance` <= dist(P, K): each shadow point within
+    `reach` of P is P + t (x - P) with x in K and 1 <= t <= reach / |x - P| <= T, and the shadow of
+    a convex set is convex.
+    """
+    pulley = np.asarray(pulley, float)
+    clearance = pulley_clearance(normals, offsets, pulley)
+    if clearance <= 1e-12:
+        return None
+    scale = max(reach / clearance, 1.0) * FAR_MARGIN
+    return np.vstack([vertices, pulley + scale * (vertices - pulley)])
+
+
+def cable_union(task) -> tuple:
+    """Union of the shadows cast from one pulley, clipped to the box: a worker's job.
+
+    task: (pieces, pulley, reach, box_min, box_max); pieces are (vertices, normals, offsets,
+    facing) with facing None for a convex piece or (normal, point) of the triangle it grew from:
+    a triangle facing away from the pulley is skipped (its shadow lies in those of the faces
+    towards P). Returns (arrays or None, blocked, nearest clearance [m]).
+    """
+    pieces, pulley, reach, box_min, box_max = task
+    box = box_solid(box_min, box_max)
+    shadows, nearest = [], math.inf
+    for vertices, normals, offsets, facing in pieces:
+        if facing is not None and float(np.dot(facing[0], pulley - facing[1])) < 0:
+            continue
+        points = shadow_points(vertices, normals, offsets, pulley, reach)
+        if points is None:
+            return None, True, 0.0
+        nearest = min(nearest, pulley_clearance(normals, offsets, pulley))
+        shadows.append(hull(points) ^ box)
+    return _arrays_or_none(union_solids(shadows)), False, nearest
+
+
+def solids_union(task) -> tuple | None:
+    """Union of hulls of point sets and of closed meshes, clipped to the box: a worker's job.
+
+    task: (point sets, meshes as (vertices, faces), box_min, box_max).
+    """
+    point_sets, meshes, box_min, box_max = task
+    box = box_solid(box_min, box_max)
+    solids = [hull(points) ^ box for points in point_sets] + [to_manifold(v, f) ^ box for v, f in meshes]
+    return _arrays_or_none(union_solids(solids))
+
+
+def _arrays_or_none(solid: m3d.Manifold):
+    if solid.status() != m3d.Error.NoError:
+        raise ExactMapError(f"union of the collision sets failed ({solid.status()})")
+    return None if solid.is_empty() else manifold_arrays(solid)
+
+
+def union_solids(solids: list) -> m3d.Manifold:
+    """Union of solids as a balanced tree over a space-filling-curve (Morton) order of their centres.
+
+    Neighbours in space are joined first, so each boolean meets few faces; a flat batch union
+    of the bundled lab's pieces was about 3 times slower.
+    """
+    solids = [s for s in solids if s is not None and not s.is_empty()]
+    if not solids:
+        return m3d.Manifold()
+    if len(solids) > 2:
+        solids = [solids[k] for k in _morton_order(np.array([_centre(s) for s in solids]))]
+    while len(solids) > 1:
+        solids = [solids[k] + solids[k + 1] if k + 1 < len(solids) else solids[k] for k in range(0, len(solids), 2)]
+        for solid in solids:
+            solid.num_tri()  # evaluate now: a deep lazy tree is slower
+    return solids[0]
+
+
+def _morton_order(points: np.ndarray) -> np.ndarray:
+    low, high = points.min(axis=0), points.max(axis=0)
+    cells = np.floor((points - low) / np.maximum(high - low, 1e-12) * 1023).astype(np.int64)
+    code = np.zeros(len(points), dtype=np.int64)
+    for bit in range(10):
+        for axis in range(3):
+            code |= ((cells[:, axis] >> bit) & 1) << (3 * bit + axis)
+    return np.argsort(code, kind="stable")
+
+
+def _centre(solid: m3d.Manifold) -> np.ndarray:
+    box = np.asarray(solid.bounding_box(), float)
+    return (box[:3] + box[3:]) / 2
+
+
+def _run(function, tasks: list, workers: int) -> list:
+    """`function` over `tasks`, in up to `workers` forked processes (1: in this process)."""
+    if workers <= 1 or len(tasks) <= 1:
+        return [function(task) for task in tasks]
+    context = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=context) as pool:
+        return list(pool.map(function, tasks))
+
+
+# --- the map ----------------------------------------------------------------------------------
+
+
+def exact_collision_map(scene, tolerance: float = GROWTH_TOLERANCE, workers: int | None = None) -> ExactCollisionMap:
+    """W_c of `scene` for its fixed pulleys as an exact closed mesh clipped to the workspace box.
+
+    tolerance: [m] how far the polytopes standing for balls and circles may exceed them.
+    workers: processes for the per-cable unions (forked; numpy and manifold3d only). None: one
+        per core (at most one per cable and the platform) once there are PARALLEL_FROM pieces,
+        else 1. The result does not depend on it.
+    """
+    timings, clock = {}, time.perf_counter()
+
+    def lap(stage):
+        nonlocal clock
+        now = time.perf_counter()
+        timings[stage] = timings.get(stage, 0.0) + now - clock
+        clock = now
+
+    mss, workspace = scene.mss, scene.workspace
+    box_min, box_max = np.asarray(workspace.min, float), np.asarray(workspace.max, float)
+    corners = np.array([[x, y, z] for x in (box_min[0], box_max[0]) for y in (box_min[1], box_max[1]) for z in (box_min[2], box_max[2])])
+
+    cable_ball, cable_excess = containing_ball(mss.cable_radius, tolerance)
+    platform_ball, platform_excess = containing_ball(mss.platform_radius, tolerance)
+    excess = {"cable": cable_excess, "platform": platform_excess}
+    rod = None
+    if has_coupling_rod(mss):
+        polygon, rod_excess = containing_polygon(mss.coupling_diameter / 2, tolerance)
+        rod = np.vstack([np.column_stack([polygon, np.full(len(polygon), z)]) for z in (0.0, mss.coupling_offset)])
+        excess["rod"] = rod_excess
+
+    obstacles = [obstacle_pieces(obstacle, tolerance) for obstacle in scene.obstacles]
+    lap("decomposition")
+    counts = {o.name: len(o.convex) for o in obstacles}
+    counts["per_triangle"] = int(sum(len(o.triangles) for o in obstacles))
+
+    # Each piece grown by the cable ball (shadows) and the platform ball and rod (solids at D).
+    cable_pieces, platform_points, platform_meshes = [], [], []
+    for o in obstacles:
+        if o.excess:
+            excess[f"obstacle:{o.name}"] = o.excess
+        if o.sphere_radius is not None:
+            ball, ball_excess = containing_ball(o.sphere_radius + mss.cable_radius, tolerance)
+            cable_pieces.append((*grown_hull(o.centre + ball), None))
+            ball, platform_ball_excess = containing_ball(o.sphere_radius + mss.platform_radius, tolerance)
+            platform_points.append(o.centre + ball)
+            excess[f"obstacle:{o.name}"] = max(ball_excess, platform_ball_excess)
+            if rod is not None:
+                sphere, sphere_excess = containing_ball(o.sphere_radius, tolerance)
+                platform_points.append(minkowski_points(o.centre + sphere, rod))
+                excess[f"obstacle:{o.name}"] = max(excess[f"obstacle:{o.name}"], sphere_excess)
+            continue
+        for vertices in o.convex:
+            cable_pieces.append((*grown_hull(minkowski_points(vertices, cable_ball)), None))
+            platform_points.append(minkowski_points(vertices, platform_ball))
+            if rod is not None:
+                platform_points.append(minkowski_points(vertices, rod))
+        normals = np.cross(o.triangles[:, 1] - o.triangles[:, 0], o.triangles[:, 2] - o.triangles[:, 0])
+        for triangle, normal in zip(o.triangles, normals):
+            cable_pieces.append((*grown_hull(minkowski_points(triangle, cable_ball)), (normal, triangle[0])))
+            platform_points.append(minkowski_points(triangle, platform_ball))
+            if rod is not None:
+                platform_points.append(minkowski_points(triangle, rod))
+        platform_meshes.extend(o.leftovers)
+    lap("growing")
+
+    if workers is None:
+        workers = (os.cpu_count() or 1) if len(cable_pieces) >= PARALLEL_FROM else 1
+    pulleys = mss.pulley_positions
+    reaches = [float(np.linalg.norm(corners - pulley, axis=1).max()) for pulley in pulleys]
+    cable_tasks = [(cable_pieces, pulley, reach, box_min, box_max) for pulley, reach in zip(pulleys, reaches)]
+    platform_task = (platform_points, platform_meshes, box_min, box_max)
+    results = _run(_part_union, [("cable", task) for task in cable_tasks] + [("solids", platform_task)], workers)
+    lap("unions")
+
+    blocked = tuple(i for i, (_, is_blocked, _) in enumerate(results[:-1]) if is_blocked)
+    d_space_bound = {
+        i: cable_excess * reaches[i] / nearest if math.isfinite(nearest) and nearest > 0 else 0.0
+        for i, (_, _, nearest) in enumerate(results[:-1])
+    }
+    box = box_solid(box_min, box_max)
+    if blocked:
+        result = box
+    else:
+        parts = [to_manifold(*arrays) for arrays, _, _ in results[:-1] if arrays is not None]
+        if results[-1] is not None:
+            parts.append(to_manifold(*results[-1]))
+        result = union_solids(parts) ^ box
+    if result.status() != m3d.Error.NoError:
+        raise ExactMapError(f"union of the collision sets failed ({result.status()})")
+    mesh = manifold_trimesh(result) if not result.is_empty() else trimesh.Trimesh()
+    lap("final union")
+    return ExactCollisionMap(
+        mesh=mesh,
+        volume=float(result.volume()) if not result.is_empty() else 0.0,
+        excess=excess,
+        d_space_bound=d_space_bound,
+        pulley_blocked=blocked,
+        pieces=counts,
+        timings=timings,
+    )
+
+
+def _part_union(job):
+    kind, task = job
+    return cable_union(task) if kind == "cable" else solids_union(task)
