@@ -1,0 +1,50 @@
+"""`mss-layout check-path`: continuous feasibility of a planned path (swept cables, tensions).
+
+Exit status 0 when every straight move is feasible, 1 at the first infeasible move (printed with
+its causes), 2 for bad input (one line naming the file and row).
+"""
+
+from pathlib import Path
+
+from rich.console import Console
+
+EXIT_INFEASIBLE = 1
+
+
+def register(sub):
+    p = sub.add_parser(
+        "check-path",
+        help="check a planned path continuously: swept cables, platform and rod against obstacles, tensions along each move",
+    )
+    p.add_argument("scene", type=Path, help="scene YAML file")
+    p.add_argument("path", type=Path, help="CSV file with a header x,y,z (optional t): one position per row [m, s]")
+    p.add_argument(
+        "--point", choices=("E", "D"), default="E",
+        help="which point the rows give: E, the manipulator coupling (default; D = E + [0, 0, coupling_offset]), or D",
+    )
+    p.set_defaults(run=run)
+
+
+def run(args, console: Console) -> int:
+    from mss.kinematics import platform_from_coupling
+    from mss.path_check import check_path, read_path_csv
+    from mss.scene import load_scene
+
+    scene = load_scene(args.scene)
+    path = read_path_csv(args.path)
+    points = path.points if args.point == "D" else platform_from_coupling(path.points, scene.mss.coupling_offset)
+    result = check_path(scene, points)
+    moves = f"{result.moves} move{'s' if result.moves != 1 else ''}"
+    if result.feasible:
+        _say(console, f"OK: {args.path}: {moves}, {result.length:.3f} m of D path, collision-free and force-feasible along every move")
+        return 0
+    first = result.first_problem
+    rows = f"lines {path.lines[first.move]} -> {path.lines[first.move + 1]}"
+    _say(console, f"INFEASIBLE: {args.path}: move {first.move + 1} of {result.moves} ({rows}): {first.detail}")
+    for problem in result.problems[1:]:
+        _say(console, f"  also: {problem.detail}")
+    return EXIT_INFEASIBLE
+
+
+def _say(console: Console, text: str) -> None:
+    console.print(text, markup=False, highlight=False, soft_wrap=True)

@@ -1,0 +1,200 @@
+"""The continuous path check: moves that sampling passes but the motion fails, soundness against
+dense sampling, the tension certificate, the CSV file and `mss-layout check-path`."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from layout_opt.cli import main
+from mss.collision_reference import collisions_reference
+from mss.errors import MssError
+from mss.evaluate import check_points
+from mss.kinematics import cable_geometry
+from mss.path_check import PathFileError, certified_radius, check_path, read_path_csv
+from mss.scene import MSS, Cylinder, Obstacle, Pose, Pulley, Scene, Workspace, save_scene
+from mss.tension import tension_margin
+
+PULLEYS = [(0.0, 0.0, 3.0), (4.0, 0.0, 3.0), (4.0, 4.0, 3.0), (0.0, 4.0, 3.0)]
+D1, D2 = np.array([2.6, 1.6, 1.2]), np.array([1.6, 2.6, 1.2])
+# a thin pole inside the triangle cable p1 sweeps from D1 to D2, away from both end positions
+POLE_CENTRE = np.array(PULLEYS[0]) + 0.6 * ((D1 + D2) / 2 - np.array(PULLEYS[0]))
+
+
+def make_mss(coupling_diameter=None, length_limits=None) -> MSS:
+    return MSS(
+        pulleys=[Pulley(name=f"p{i + 1}", position=p) for i, p in enumerate(PULLEYS)],
+        cable_diameter=0.01, platform_diameter=0.05, coupling_offset=0.3,
+        tension_limits=(20.0, 800.0), suspension_force=300.0,
+        coupling_diameter=coupling_diameter, cable_length_limits=length_limits,
+    )
+
+
+def make_scene(obstacles, **mss_options) -> Scene:
+    workspace = Workspace(min=(0.5, 0.5, 0.5), max=(3.5, 3.5, 2.5), spacing=(0.5, 0.5, 0.5))
+    return Scene(name="path-test", mss=make_mss(**mss_options), workspace=workspace, obstacles=list(obstacles))
+
+
+POLE = Obstacle(name="pole", cylinder=Cylinder(radius=0.01, length=0.6), pose=Pose(xyz=tuple(POLE_CENTRE)))
+
+
+def test_a_cable_sweeping_through_a_thin_pole_between_feasible_samples_is_caught():
+    scene = make_scene([POLE])
+    samples = check_points(scene, np.array([D1, D2]))
+    assert samples.feasible.all()  # the pointwise check passes both rows of the path
+    result = check_path(scene, np.array([D1, D2]))
+    assert not result.feasible
+    problem = result.first_problem
+    assert (problem.move, problem.cause, problem.part, problem.obstacle) == (0, "cable", 0, "pole")
+    # the same path, resampled every 10 cm, does hit the pole: the check is right
+    dense = D1 + np.linspace(0.0, 1.0, 15)[:, None] * (D2 - D1)
+    assert not collisions_reference(scene, dense).collision_free.all()
+
+
+def test_a_clear_path_is_feasible_and_dense_sampling_agrees():
+    scene = make_scene([POLE])
+    path = np.array([[1.0, 1.0, 1.0], [3.0, 1.0, 1.5], [3.0, 3.0, 2.0]])
+    result = check_path(scene, path)
+    assert result.feasible and result.moves == 2 and result.problems == ()
+    assert result.length == pytest.approx(2.0 * np.sqrt(4.25))
+    dense = np.vstack([a + np.linspace(0, 1, 200)[:, None] * (b - a) for a, b in zip(path[:-1], path[1:])])
+    assert check_points(scene, dense).feasible.all()
+
+
+def test_random_moves_agree_with_dense_sampling():
+    """Feasible by the check -> every dense sample feasible; a dense sample that fails -> infeasible."""
+    box = Obstacle(name="crate", box=(0.6, 0.5, 0.8), pose=Pose(xyz=(2.2, 2.0, 0.9), rpy=(0.0, 0.0, 0.4)))
+    scene = make_scene([POLE, box])
+    rng = np.random.default_rng(3)
+    verdicts = {True: 0, False: 0}
+    for _ in range(60):
+        move = rng.uniform((0.4, 0.4, 0.6), (3.6, 3.6, 2.8), size=(2, 3))
+        feasible = check_path(scene, move).feasible
+        dense = move[0] + np.linspace(0, 1, 400)[:, None] * (move[1] - move[0])
+        samples_ok = check_points(scene, dense).feasible.all()
+        if feasible:
+            assert samples_ok, move
+        if not samples_ok:
+            assert not feasible, move
+        verdicts[feasible] += 1
+    assert verdicts[True] >= 5 and verdicts[False] >= 5
+
+
+def test_a_move_out_of_the_force_feasible_workspace_names_the_cable_and_the_place():
+    scene = make_scene([])
+    start, end = np.array([2.0, 2.0, 1.0]), np.array([0.05, 2.0, 1.0])
+    result = check_path(scene, np.array([start, end]))
+    problem = result.first_problem
+    assert problem.cause == "tension" and 0 <= problem.part < 4 and "tension limit" in problem.detail
+    direction = (end - start) / np.linalg.norm(end - start)
+    margins = _margins(scene, start + np.array([problem.at - 1e-5, problem.at + 1e-5])[:, None] * direction)
+    assert margins[0] >= -1e-9 > margins[1]  # the crossing is located to ~1e-6 m
+
+
+def _margins(scene, points):
+    cables = cable_geometry(scene.mss.pulley_positions, points)
+    return tension_margin(cables.directions, scene.mss.tension_limits, scene.mss.suspension_force_range).margin
+
+
+def test_the_certified_radius_keeps_the_margin_non_negative():
+    scene = make_scene([])
+    rng = np.random.default_rng(11)
+    centres = rng.uniform((0.5, 0.5, 0.5), (3.5, 3.5, 2.5), size=(300, 3))
+    cables = cable_geometry(scene.mss.pulley_positions, centres)
+    margin = tension_margin(cables.directions, scene.mss.tension_limits, scene.mss.suspension_force_range).margin
+    radius = certified_radius(cables.directions, cables.lengths, margin, scene.mss.tension_limits[1])
+    assert (radius > 0).sum() > 100 and (radius[margin <= 0] == 0).all()
+    keep = radius > 0
+    directions = rng.normal(size=(keep.sum(), 20, 3))
+    directions /= np.linalg.norm(directions, axis=2, keepdims=True)
+    shells = centres[keep, None, :] + radius[keep, None, None] * directions  # on the certified sphere
+    assert (_margins(scene, shells.reshape(-1, 3)) >= -1e-9).all()
+
+
+def test_the_coupling_rod_sweeping_through_a_low_bar_is_caught():
+    # D moves along y at z = 1.2; the rod hangs 0.3 m down to E; a bar along x at z = 1.0 in between
+    bar = Obstacle(name="bar", cylinder=Cylinder(radius=0.01, length=0.6), pose=Pose(xyz=(2.0, 2.0, 1.0), rpy=(0.0, np.pi / 2, 0.0)))
+    scene = make_scene([bar], coupling_diameter=0.03)
+    path = np.array([[2.0, 1.8, 1.2], [2.0, 2.2, 1.2]])
+    assert check_points(scene, path).feasible.all()
+    result = check_path(scene, path)
+    assert [(p.cause, p.obstacle) for p in result.problems] == [("rod", "bar")]
+    assert check_path(make_scene([bar]), path).feasible  # without the rod nothing touches the bar
+
+
+def test_a_cable_too_short_between_samples_is_caught():
+    scene = make_scene([], length_limits=(0.9, 10.0))
+    path = np.array([[0.6, 0.0, 2.3], [0.0, 0.6, 2.3]])  # ends 0.92 m from p1, the middle 0.82 m
+    assert check_points(scene, path).kinematic_ok.all()
+    result = check_path(scene, path)
+    problem = result.first_problem
+    assert (problem.cause, problem.part) == ("cable_length", 0)
+    assert problem.at == pytest.approx(np.linalg.norm(path[1] - path[0]) / 2)
+
+
+def test_starting_inside_a_mesh_obstacle_is_reported(tmp_path):
+    block = trimesh.creation.box(extents=(0.4, 0.4, 0.4))
+    block.export(tmp_path / "block.stl")
+    scene = make_scene([Obstacle(name="block", mesh=tmp_path / "block.stl", pose=Pose(xyz=(2.0, 2.0, 1.0)))])
+    result = check_path(scene, np.array([[2.0, 2.0, 1.0], [2.0, 2.0, 1.5]]))
+    assert result.first_problem.cause == "inside" and result.first_problem.obstacle == "block"
+
+
+def _write(path, text):
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("x,y\n1,2\n3,4\n", "missing column 'z'"),
+        ("x,y,z,w\n1,2,3,4\n", "unknown column 'w'"),
+        ("x,y,z\n1,2,3\n", "1 position row(s)"),
+        ("x,y,z\n1,2,3\n1,nan,3\n", "line 3, column 'y': nan is not finite"),
+        ("x,y,z\n1,2,3\n1,two,3\n", "line 3, column 'y': 'two' is not a number"),
+        ("x,y,z\n1,2,3\n1,2\n", "line 3: 2 fields"),
+        ("t,x,y,z\n0,1,2,3\n0,1,2,4\n", "line 3, column 't'"),
+        ("", "file is empty"),
+    ],
+)
+def test_bad_path_files_are_refused_naming_file_and_line(tmp_path, text, expected):
+    path = _write(tmp_path / "path.csv", text)
+    with pytest.raises(PathFileError) as error:
+        read_path_csv(path)
+    assert isinstance(error.value, MssError) and expected in str(error.value) and str(path) in str(error.value)
+
+
+def test_a_path_file_with_times_and_spaces_is_read(tmp_path):
+    path = _write(tmp_path / "path.csv", " t , X ,y,z\n0, 1.0 ,2,3\n\n0.5,1,2,3.5\n")
+    read = read_path_csv(path)
+    np.testing.assert_array_equal(read.points, [[1, 2, 3], [1, 2, 3.5]])
+    np.testing.assert_array_equal(read.times, [0, 0.5])
+    np.testing.assert_array_equal(read.lines, [2, 4])
+
+
+@pytest.fixture
+def pole_scene_file(tmp_path):
+    path = tmp_path / "scene.yaml"
+    save_scene(make_scene([POLE]), path)
+    return path
+
+
+def test_command_exit_status_and_one_line_reports(tmp_path, pole_scene_file, capsys):
+    offset = 0.3
+    rows = "\n".join(f"{x},{y},{z - offset}" for x, y, z in (D1, D2))
+    bad_path = _write(tmp_path / "bad.csv", "x,y,z\n" + rows + "\n")
+    assert main(["check-path", str(pole_scene_file), str(bad_path)]) == 1  # rows are E by default
+    out = capsys.readouterr().out
+    assert out.startswith("INFEASIBLE:") and "move 1 of 1 (lines 2 -> 3)" in out and "cable p1" in out and "'pole'" in out
+    as_d = _write(tmp_path / "as_d.csv", "x,y,z\n" + "\n".join(f"{x},{y},{z}" for x, y, z in (D1, D2)) + "\n")
+    assert main(["check-path", str(pole_scene_file), str(as_d), "--point", "D"]) == 1
+    capsys.readouterr()
+    good = _write(tmp_path / "good.csv", "x,y,z,t\n1.0,1.0,0.7,0\n3.0,1.0,1.2,2\n")
+    assert main(["check-path", str(pole_scene_file), str(good)]) == 0
+    assert capsys.readouterr().out.startswith("OK:")
+    broken = _write(tmp_path / "broken.csv", "x,y,z\n1,2,3\n1,2,inf\n")
+    assert main(["check-path", str(pole_scene_file), str(broken)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "broken.csv: line 3, column 'z'" in err
+    assert main(["check-path", str(pole_scene_file), str(tmp_path / "missing.csv")]) == 2
+    assert "file not found" in capsys.readouterr().err
