@@ -86,6 +86,7 @@ HULL_TOLERANCE = 5e-5  # [m] a piece that cutting cannot improve is taken as con
 HULL_SAMPLES = 4000  # random surface points (besides vertices, edge midpoints, face centres) for that test
 FAR_MARGIN = 1.01  # the far copy of a shadow lies 1 % beyond the farthest box corner
 PARALLEL_FROM = 200  # grown pieces from which the per-cable unions run in worker processes
+OUTPUT_TOLERANCE = 1e-6  # [m] manifold3d simplification of the final mesh (merges coplanar faces)
 
 
 class ExactMapError(RuntimeError):
@@ -96,8 +97,9 @@ class ExactMapError(RuntimeError):
 class ExactCollisionMap:
     """W_c as a closed mesh clipped to the workspace box, with its exact volume and bounds.
 
-    mesh: closed, outward-wound triangle mesh in the lab frame [m] (empty if W_c is empty).
-    volume: [m^3] of the mesh, exact for it (manifold3d).
+    mesh: closed, outward-wound triangle mesh in the lab frame [m] (empty if W_c is empty), its
+        vertices float32 values so that it reads back closed from STL (`output_mesh`).
+    volume: [m^3] of the mesh, exact for it.
     excess: [m] how far each stated radius may be exceeded: "cable", "platform", "rod" and
         "obstacle:<name>" for primitives replaced by polytopes and for meshes whose nearly convex
         pieces stand as their hulls (absent: exact, e.g. a box).
@@ -659,17 +661,39 @@ def exact_collision_map(scene, tolerance: float = GROWTH_TOLERANCE, workers: int
         result = union_solids(parts) ^ box
     if result.status() != m3d.Error.NoError:
         raise ExactMapError(f"union of the collision sets failed ({result.status()})")
-    mesh = manifold_trimesh(result) if not result.is_empty() else trimesh.Trimesh()
+    mesh = output_mesh(result)
     lap("final union")
     return ExactCollisionMap(
         mesh=mesh,
-        volume=float(result.volume()) if not result.is_empty() else 0.0,
+        volume=float(mesh.volume) if len(mesh.faces) else 0.0,
         excess=excess,
         d_space_bound=d_space_bound,
         pulley_blocked=blocked,
         pieces=counts,
         timings=timings,
     )
+
+
+def output_mesh(solid: m3d.Manifold) -> trimesh.Trimesh:
+    """The final solid as a mesh that stays closed when written as (float32) STL and read back.
+
+    manifold3d's booleans leave sliver triangles whose corners coincide once rounded to float32,
+    which an STL reader merges into non-manifold edges. So: simplify to OUTPUT_TOLERANCE (1 um;
+    it also merges coplanar faces, about 5x fewer triangles), round the vertices to float32,
+    weld equal ones and drop the faces that collapse. The volume changes by ~1e-8 relative.
+    """
+    if solid.is_empty():
+        return trimesh.Trimesh()
+    for simplified in (solid.set_tolerance(OUTPUT_TOLERANCE), solid):
+        vertices, faces = manifold_arrays(simplified)
+        mesh = trimesh.Trimesh(vertices.astype(np.float32).astype(np.float64), faces, process=True)
+        faces = mesh.faces
+        collapsed = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
+        mesh.update_faces(~collapsed)
+        mesh.remove_unreferenced_vertices()
+        if mesh.is_watertight and mesh.is_winding_consistent:
+            return mesh
+    raise ExactMapError("the collision map does not stay closed at float32 precision")
 
 
 def _part_union(job):

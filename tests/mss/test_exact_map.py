@@ -69,9 +69,9 @@ def test_map_is_a_closed_mesh_inside_the_workspace_box(exact):
     assert mesh.is_watertight and mesh.is_winding_consistent
     assert mesh.volume == pytest.approx(exact.volume, rel=1e-9)
     assert 0 < exact.volume < np.prod(np.subtract(BOX_MAX, BOX_MIN))
-    assert (mesh.bounds[0] >= np.array(BOX_MIN) - 1e-9).all() and (mesh.bounds[1] <= np.array(BOX_MAX) + 1e-9).all()
+    assert (mesh.bounds[0] >= np.array(BOX_MIN) - 1e-6).all() and (mesh.bounds[1] <= np.array(BOX_MAX) + 1e-6).all()
     # the obstacle crossing x = 2 leaves a cut face on that side of the box
-    on_face = np.isclose(mesh.triangles_center[:, 0], BOX_MAX[0], atol=1e-9)
+    on_face = np.isclose(mesh.triangles_center[:, 0], BOX_MAX[0], atol=1e-6)
     assert mesh.area_faces[on_face].sum() > 0.01
     assert max(exact.excess.values()) <= GROWTH_TOLERANCE
     assert exact.pieces["l_shape"] >= 2 and exact.pieces["per_triangle"] == 0
@@ -184,7 +184,8 @@ def test_evaluate_command_writes_the_exact_map(tmp_path, mesh_path, capsys):
     exact = exact_collision_map(scene, workers=1)
     assert summary["exact_volume_m3"]["collision_infeasible"] == pytest.approx(exact.volume, rel=1e-12)
     at_d, at_e = (trimesh.load_mesh(out / f"collision_map{s}.stl") for s in ("", "_E"))
-    assert at_d.is_watertight and at_d.volume == pytest.approx(exact.volume, rel=1e-5)  # STL is float32
+    assert at_d.is_watertight and at_e.is_watertight
+    assert at_d.volume == pytest.approx(exact.volume, rel=1e-7)
     np.testing.assert_allclose(at_e.bounds, at_d.bounds - [0, 0, scene.mss.coupling_offset], atol=1e-5)
     assert "exact collision map" in capsys.readouterr().out
     # grid is the default; --inflate applies to grid maps only
