@@ -305,11 +305,12 @@ def certified_radius(directions, lengths, margin, f_max: float) -> np.ndarray:
     """
     matrices = np.nan_to_num(np.asarray(directions, float)).transpose(0, 2, 1)  # (N, 3, m)
     sigma = np.linalg.svd(matrices, compute_uv=False)[:, -1]
-    inverse = 1.0 / np.asarray(lengths, float)
+    with np.errstate(divide="ignore"):
+        inverse = 1.0 / np.asarray(lengths, float)  # inf on a pulley: radius 0 there
     alpha = 2.0 * f_max * inverse.sum(axis=1)
     beta = 2.0 * np.sqrt((inverse**2).sum(axis=1))
     margin = np.asarray(margin, float)
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore"):
         radius = margin * sigma / (alpha + margin * beta)
     return np.where((margin > 0) & np.isfinite(margin) & (sigma > 0), radius, 0.0)
 
