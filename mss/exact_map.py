@@ -303,28 +303,22 @@ def convex_pieces(solid: m3d.Manifold) -> tuple[list, list, float]:
             convex.append(piece)
             excess = max(excess, REFLEX_TOLERANCE)
             continue
-        if len(notches) == 0:
-            distance = _hull_distance(piece, tm)
-            if distance <= HULL_TOLERANCE:
-                convex.append(piece)
-                excess = max(excess, distance)
-            else:
-                leftovers.append(piece)
-            continue
-        for normal, offset in _cut_planes(tm, notches)[:MAX_CUT_TRIES]:
-            halves = _clean_split(piece, normal, offset)
+        if len(notches):
+            halves = next(
+                (h for normal, offset in _cut_planes(tm, notches)[:MAX_CUT_TRIES] if (h := _clean_split(piece, normal, offset)) is not None),
+                None,
+            )
             if halves is not None:
                 cuts += 1
                 for half in halves:
                     stack.extend(half.decompose())
-                break
+                continue
+        distance = _hull_distance(piece, tm)  # no notch left, or none can be cut: accept its hull if close
+        if distance <= HULL_TOLERANCE:
+            convex.append(piece)
+            excess = max(excess, distance)
         else:
-            distance = _hull_distance(piece, tm)
-            if distance <= HULL_TOLERANCE:
-                convex.append(piece)
-                excess = max(excess, distance)
-            else:
-                leftovers.append(piece)
+            leftovers.append(piece)
     vertices = merge_convex([manifold_arrays(piece)[0] for piece in convex], [piece.volume() for piece in convex])
     return vertices, leftovers, excess
 
