@@ -21,7 +21,6 @@ refused, as is everything else that is wrong, before the folder is created.
 
 import json
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 

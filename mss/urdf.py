@@ -31,7 +31,7 @@ def build_urdf(scene: Scene) -> str:
     mss, ws = scene.mss, scene.workspace
     cable_length = _cable_link_length(scene)
     length_limits = mss.cable_length_limits or (0.0, cable_length)
-    lines = [f'<?xml version="1.0"?>', f"<robot name={quoteattr('mss_' + scene.name)}>", '  <link name="world"/>']
+    lines = ['<?xml version="1.0"?>', f"<robot name={quoteattr('mss_' + scene.name)}>", '  <link name="world"/>']
     parent = "world"
     for axis, name, low, high in zip(("1 0 0", "0 1 0", "0 0 1"), ("d_x", "d_y", "d_z"), ws.min, ws.max):
         child = "D" if name == "d_z" else f"{name}_link"

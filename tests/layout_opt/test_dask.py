@@ -3,8 +3,6 @@
 import os
 import signal
 
-import pytest
-from distributed import Client
 
 from layout_opt.dask_executor import DaskExecutor
 from layout_opt.experiment import load_experiment
