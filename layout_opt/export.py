@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import optuna
 
-from mss.evaluate import Evaluator, FeasibilityMaps, evaluate
+from mss.evaluate import Evaluator, evaluate
 from mss.files import write_atomic, write_text_atomic
 from mss.maps import map_meshes, write_stl
 from mss.scene import Scene, load_scene, save_scene
@@ -38,7 +38,7 @@ from .errors import RunDirError, UsageError
 from .experiment import load_experiment
 from .floorplan import MOVE_TOLERANCE, floorplan_png
 from .journal import STUDY_NAME, Candidate, Journal, default_storage
-from .objective import region_mask
+from .objective import objective_volumes
 from .optimise import read_run_info
 from .outputs import json_bytes, summary
 from .run import Run, RunSettings, best_candidate, run_meta
@@ -221,7 +221,7 @@ def export_bundle(view: RunView, candidate: Candidate, out) -> ExportResult:
 
     baseline_maps = Evaluator().evaluate(view.scene)
     before, after = baseline_maps.volumes, maps.volumes
-    recorded = _objective_volumes(view, maps)
+    recorded = objective_volumes(maps, view.experiment.objective.region)
     reproduces = all(recorded[k] == candidate.volumes.get(k) for k in recorded)
     changes = describe_changes(view.scene, scene)
     box = maps.grid.box_volume
@@ -250,16 +250,6 @@ def export_bundle(view: RunView, candidate: Candidate, out) -> ExportResult:
 def _write_manifest(out: Path, view: RunView, candidate: Candidate, files: list[str]) -> None:
     data = {"run_dir": str(view.run_dir.resolve()), "candidate": candidate.id, "files": files}
     write_atomic(out / MANIFEST, json_bytes(data))
-
-
-def _objective_volumes(view: RunView, maps: FeasibilityMaps) -> dict:
-    """The journal's volume keys as the run's objective computes them, from `maps`."""
-    inside = region_mask(maps.points, view.experiment.objective.region)
-    return {
-        "feasible_m3": maps.grid.volume(maps.feasible & inside),
-        "collision_infeasible_m3": maps.volumes["collision_infeasible"],
-        "force_infeasible_m3": maps.volumes["force_infeasible"],
-    }
 
 
 # --- changes in plain words ------------------------------------------------------------------

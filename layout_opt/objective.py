@@ -42,6 +42,15 @@ def region_mask(points: np.ndarray, region) -> np.ndarray:
     return ((points >= np.asarray(region.min)) & (points <= np.asarray(region.max))).all(axis=1)
 
 
+def objective_volumes(maps, region) -> dict:
+    """The journal's volumes [m^3] of an evaluation: feasible inside `region` (or everywhere), W_c, W_f."""
+    return {
+        "feasible_m3": maps.grid.volume(maps.feasible & region_mask(maps.points, region)),
+        "collision_infeasible_m3": maps.volumes["collision_infeasible"],
+        "force_infeasible_m3": maps.volumes["force_infeasible"],
+    }
+
+
 def assess(layout: Scene, experiment, evaluator: Evaluator) -> Assessment:
     """Evaluate one layout that met the geometric constraints."""
     start = time.perf_counter()
@@ -51,10 +60,4 @@ def assess(layout: Scene, experiment, evaluator: Evaluator) -> Assessment:
         if failing:
             return Assessment("infeasible:required_feasible", float(failing), {}, time.perf_counter() - start)
     maps = evaluator.evaluate(layout)
-    inside = region_mask(maps.points, experiment.objective.region)
-    volumes = {
-        "feasible_m3": maps.grid.volume(maps.feasible & inside),
-        "collision_infeasible_m3": maps.volumes["collision_infeasible"],
-        "force_infeasible_m3": maps.volumes["force_infeasible"],
-    }
-    return Assessment("ok", 0.0, volumes, time.perf_counter() - start)
+    return Assessment("ok", 0.0, objective_volumes(maps, experiment.objective.region), time.perf_counter() - start)

@@ -44,7 +44,7 @@ from mss.maps import map_mesh
 from mss.scene import Scene
 
 from .journal import Candidate
-from .objective import region_mask, required_points
+from .objective import objective_volumes, required_points
 
 APPLICATION_ID = "mss-layout"
 TIMELINE = "candidate"
@@ -322,11 +322,7 @@ class Recorder:
         if self.experiment is not None and self.experiment.constraints.required_feasible:
             self._log_required(layout, status)
         region = self.experiment.objective.region if self.experiment is not None else None
-        return {
-            "feasible_m3": maps.grid.volume(maps.feasible & region_mask(maps.points, region)),
-            "collision_infeasible_m3": maps.volumes["collision_infeasible"],
-            "force_infeasible_m3": maps.volumes["force_infeasible"],
-        }
+        return objective_volumes(maps, region)
 
     def _changed(self, entity: str, candidate_id: int, *arrays) -> bool:
         """Whether `entity` must be logged at `candidate_id` to show `arrays`.
