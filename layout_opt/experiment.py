@@ -6,15 +6,14 @@ before anything is written.
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from mss.errors import InputFileError, SceneError
 from mss.scene import Scene, load_scene
-from mss.validation import read_yaml_mapping, validate
+from mss.validation import FileModel, Real, read_yaml_mapping, validate
 
 from .design_space import DesignSpace
 
-Real = Annotated[float, Field(strict=True)]
 Bound = Real | tuple[Real, Real]  # a range [low, high], or a bare number that fixes the axis
 
 
@@ -23,11 +22,7 @@ class ExperimentError(InputFileError):
     """An experiment file is unusable: one line naming the file, the key and a fix."""
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
-
-
-class _AxisBounds(_Model):
+class _AxisBounds(FileModel):
     @model_validator(mode="after")
     def _not_reversed(self):
         for axis, bound in self.model_dump(exclude_none=True).items():
@@ -55,12 +50,12 @@ class PulleyBounds(_AxisBounds):
     z: Bound | None = None
 
 
-class Search(_Model):
+class Search(FileModel):
     obstacles: dict[str, ObstacleBounds] = {}
     pulleys: dict[str, PulleyBounds] = {}
 
 
-class Box2(_Model):
+class Box2(FileModel):
     min: tuple[Real, Real]
     max: tuple[Real, Real]
 
@@ -71,7 +66,7 @@ class Box2(_Model):
         return self
 
 
-class Box3(_Model):
+class Box3(FileModel):
     min: tuple[Real, Real, Real]
     max: tuple[Real, Real, Real]
 
@@ -82,33 +77,33 @@ class Box3(_Model):
         return self
 
 
-class AttachedPoint(_Model):
+class AttachedPoint(FileModel):
     """A D position fixed in a (movable) obstacle's frame [m]."""
 
     obstacle: str
     offset: tuple[Real, Real, Real]
 
 
-class Constraints(_Model):
+class Constraints(FileModel):
     floor: Box2 | None = None
     clearance: Annotated[float, Field(strict=True, ge=0)] | None = None
     keep_out: list[Box3] = []
     required_feasible: list[tuple[Real, Real, Real] | AttachedPoint] = []
 
 
-class Objective(_Model):
+class Objective(FileModel):
     kind: Literal["feasible_volume"] = "feasible_volume"
     region: Box3 | None = None
 
 
-class Optimiser(_Model):
+class Optimiser(FileModel):
     method: Literal["cmaes", "exhaustive", "refine"] = "cmaes"
     budget: Annotated[int, Field(strict=True, ge=1)] = 300
     seed: Annotated[int, Field(strict=True, ge=0)] = 0
     workers: Annotated[int, Field(strict=True, ge=1)] = 1
 
 
-class Experiment(_Model):
+class Experiment(FileModel):
     scene: Path
     search: Search = Search()
     constraints: Constraints = Constraints()

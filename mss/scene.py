@@ -14,31 +14,26 @@ from typing import Annotated, Literal
 import numpy as np
 import trimesh
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from .errors import SceneError
 from .files import write_text_atomic
 from .geometry import pose_matrix
 from .meshes import load_mesh
-from .validation import read_yaml_mapping, validate
+from .validation import FileModel, Real, read_yaml_mapping, validate
 
-Real = Annotated[float, Field(strict=True)]
 Positive = Annotated[float, Field(strict=True, gt=0)]
 Vec3 = tuple[Real, Real, Real]
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
-
-
-class Pulley(_Model):
+class Pulley(FileModel):
     """A cable exit point in the lab frame [m]."""
 
     name: str
     position: Vec3
 
 
-class MSS(_Model):
+class MSS(FileModel):
     """The cable robot: pulleys, cable and platform sizes [m], tension and force limits [N]."""
 
     pulleys: list[Pulley] = Field(min_length=3)
@@ -100,7 +95,7 @@ class MSS(_Model):
         return self.platform_diameter / 2
 
 
-class Workspace(_Model):
+class Workspace(FileModel):
     """The box of D positions [m] and the grid spacing along each axis [m]."""
 
     min: Vec3
@@ -115,7 +110,7 @@ class Workspace(_Model):
         return self
 
 
-class Pose(_Model):
+class Pose(FileModel):
     """Position [m] and URDF roll-pitch-yaw [rad] of a body frame in the lab frame."""
 
     xyz: Vec3 = (0.0, 0.0, 0.0)
@@ -126,12 +121,12 @@ class Pose(_Model):
         return pose_matrix(self.xyz, self.rpy)
 
 
-class Cylinder(_Model):
+class Cylinder(FileModel):
     radius: Positive
     length: Positive
 
 
-class Sphere(_Model):
+class Sphere(FileModel):
     radius: Positive
 
 
@@ -139,7 +134,7 @@ ObstacleKind = Literal["mesh", "box", "cylinder", "sphere"]
 _SHAPE_KEYS = ("mesh", "box", "cylinder", "sphere")
 
 
-class Obstacle(_Model):
+class Obstacle(FileModel):
     """A fixed body of the lab. Exactly one of mesh, box, cylinder, sphere gives its shape.
 
     Primitives are centred on the pose origin; a cylinder's axis is its local z.
@@ -186,7 +181,7 @@ class Obstacle(_Model):
         return self.local_mesh().copy().apply_transform(self.transform)
 
 
-class Scene(_Model):
+class Scene(FileModel):
     """A whole lab layout: what `mss.evaluate` takes."""
 
     name: str

@@ -7,10 +7,20 @@ in the file (`obstacles[1] (table).box`), and for a misspelt key the closest val
 import difflib
 from pathlib import Path
 
+from typing import Annotated
+
 import yaml
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .errors import InputFileError
+
+Real = Annotated[float, Field(strict=True)]  # a number as written: no string or bool coerced
+
+
+class FileModel(BaseModel):
+    """Base of the models of hand-written files: unknown keys, NaN and infinity refused; frozen."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
 
 def read_yaml_mapping(path: Path, error: type[InputFileError], expected: str) -> dict:
