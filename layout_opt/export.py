@@ -6,7 +6,8 @@ writes, for one evaluated candidate, into a folder:
 
     scene.yaml            the layout as a full scene; its meshes copied to meshes/, referenced relatively
     meshes/...            the mesh files the scene uses
-    mss.urdf              the MSS with the layout's pulleys (reversed-tree URDF)
+    mss.urdf              the MSS with the layout's pulleys (reversed-tree URDF, pulley anchor frames)
+    lab.urdf, lab.scene   the obstacles and the non-empty maps for robot tools (URDF; MoveIt planning scene)
     <map>.stl, <map>_E.stl  collision_map, force_map, infeasible_map for D and for E
     floorplan.png         top view: moves, pulleys, feasible workspace by usable height
     report.md             volumes before and after, and each change in plain words
@@ -29,6 +30,7 @@ import optuna
 
 from mss.evaluate import Evaluator, evaluate
 from mss.files import write_atomic, write_text_atomic
+from mss.lab_files import lab_urdf, planning_scene_text
 from mss.maps import map_meshes, write_stl
 from mss.scene import Scene, load_scene, save_scene
 from mss.urdf import build_urdf
@@ -46,6 +48,7 @@ from .run import Run, RunSettings, best_candidate, run_meta
 MANIFEST = "bundle.json"
 MESH_FOLDER = "meshes"
 MAP_STEMS = ("collision_map", "force_map", "infeasible_map")
+LAB_FILES = ("lab.urdf", "lab.scene")
 VOLUME_ROWS = (("feasible", "feasible"), ("collision_infeasible", "collision-infeasible (W_c)"), ("force_infeasible", "force-infeasible (W_f)"))
 
 
@@ -200,7 +203,7 @@ def export_bundle(view: RunView, candidate: Candidate, out) -> ExportResult:
     layout = view.layout(candidate)
     bundled, mesh_sources = _bundle_meshes(layout, out)
     stems = [*MAP_STEMS, *(f"{stem}_E" for stem in MAP_STEMS)]
-    files = ["scene.yaml", *mesh_sources, "mss.urdf", *(f"{stem}.stl" for stem in stems), "floorplan.png", "report.md", "summary.json", MANIFEST]
+    files = ["scene.yaml", *mesh_sources, "mss.urdf", *LAB_FILES, *(f"{stem}.stl" for stem in stems), "floorplan.png", "report.md", "summary.json", MANIFEST]
 
     out.mkdir(parents=True, exist_ok=True)
     _write_manifest(out, view, candidate, sorted(set(files) | set(previous)))  # a crash from here on leaves nothing unlisted
@@ -216,8 +219,10 @@ def export_bundle(view: RunView, candidate: Candidate, out) -> ExportResult:
     data["run"] = {"run_dir": str(view.run_dir.resolve()), "experiment": str(view.experiment_path), "candidate": candidate.id}
     write_atomic(out / "summary.json", json_bytes(data))
     write_text_atomic(out / "mss.urdf", build_urdf(scene))
-    for stem, mesh in map_meshes(maps, coupling_offset=scene.mss.coupling_offset).items():
+    stl_maps = map_meshes(maps, coupling_offset=scene.mss.coupling_offset)
+    for stem, mesh in stl_maps.items():
         write_stl(mesh, out / f"{stem}.stl")
+    write_lab_files(out, scene, stl_maps)
 
     baseline_maps = Evaluator().evaluate(view.scene)
     before, after = baseline_maps.volumes, maps.volumes
@@ -245,6 +250,13 @@ def export_bundle(view: RunView, candidate: Candidate, out) -> ExportResult:
         meshes.rmdir()
     _write_manifest(out, view, candidate, files)
     return ExportResult(out, candidate, files, before, after, reproduces, changes)
+
+
+def write_lab_files(out: Path, scene: Scene, meshes: dict) -> None:
+    """lab.urdf and lab.scene beside the bundle's STL maps (an empty map is left out of both)."""
+    present = {stem: mesh for stem, mesh in meshes.items() if len(mesh.faces)}
+    write_text_atomic(out / "lab.urdf", lab_urdf(scene, {stem: f"{stem}.stl" for stem in present}, out))
+    write_text_atomic(out / "lab.scene", planning_scene_text(scene, present))
 
 
 def _write_manifest(out: Path, view: RunView, candidate: Candidate, files: list[str]) -> None:
@@ -372,7 +384,9 @@ def report_markdown(view, candidate, scene, before, after, changes, reproduces, 
     lines += [
         "", "## Files", "",
         "- `scene.yaml`: the layout as a full scene" + (f"; its meshes are in `{MESH_FOLDER}/` ({', '.join(Path(m).name for m in meshes)})" if meshes else ""),
-        "- `mss.urdf`: the MSS (reversed-tree URDF) with this layout's pulleys",
+        "- `mss.urdf`: the MSS (reversed-tree URDF) with this layout's pulleys as fixed frames `pulley_<i>_anchor`",
+        "- `lab.urdf`: the obstacles as fixed links (primitives or the meshes in `meshes/`) and the maps as collision meshes, lab frame, metres",
+        "- `lab.scene`: the same obstacles and maps as a MoveIt planning scene (RViz: Scene Objects, Import)",
         "- `collision_map.stl`, `force_map.stl`, `infeasible_map.stl`: closed non-feasibility maps (lab frame, metres) for the position of D",
         f"- `collision_map_E.stl`, `force_map_E.stl`, `infeasible_map_E.stl`: the same for the coupling point E ({scene.mss.coupling_offset:.3f} m below D)",
         "- `floorplan.png`: top view with the moves and the feasible workspace by usable height",

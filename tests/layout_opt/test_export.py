@@ -45,7 +45,7 @@ def best_of(candidates):
 
 def test_bundle_holds_every_file(bundle):
     names = {p.relative_to(bundle).as_posix() for p in bundle.rglob("*") if p.is_file()}
-    expected = {"scene.yaml", "mss.urdf", "floorplan.png", "report.md", "summary.json", MANIFEST, "meshes/block.stl"}
+    expected = {"scene.yaml", "mss.urdf", "lab.urdf", "lab.scene", "floorplan.png", "report.md", "summary.json", MANIFEST, "meshes/block.stl"}
     expected |= {f"{stem}{suffix}.stl" for stem in STEMS for suffix in ("", "_E")}
     assert names == expected
     assert "meshes/block.stl" in (bundle / "scene.yaml").read_text()
@@ -159,3 +159,20 @@ def test_foreign_out_folder_is_refused(tmp_path, run_dir, capsys):
     assert main(["export", str(run_dir), "--out", str(out)]) == 2
     assert "holds no export bundle" in capsys.readouterr().err
     assert (out / "scene.yaml").read_text() == "name: my own scene\n"
+
+
+def test_bundle_lab_files_hold_the_layout_and_its_maps(bundle):
+    import numpy as np
+    import yourdfpy
+
+    from mss.lab_files import read_planning_scene
+
+    scene = load_scene(bundle / "scene.yaml")
+    maps = [stem + suffix for stem in STEMS for suffix in ("", "_E") if len(trimesh.load(bundle / f"{stem}{suffix}.stl").faces)]
+    robot = yourdfpy.URDF.load(str(bundle / "lab.urdf"), build_collision_scene_graph=True, load_collision_meshes=True)
+    _, objects = read_planning_scene((bundle / "lab.scene").read_text())
+    assert list(objects) == [o.name for o in scene.obstacles] + maps and len(maps) >= 4
+    for obstacle in scene.obstacles:
+        np.testing.assert_allclose(robot.get_transform(obstacle.name, "world"), obstacle.transform, atol=1e-12)
+        np.testing.assert_allclose(objects[obstacle.name].pose, obstacle.transform, atol=1e-12)
+    assert len(robot.collision_scene.geometry) == len(scene.obstacles) + len(maps)  # every mesh file found
