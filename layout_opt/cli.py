@@ -2,9 +2,12 @@
 
 Every command validates all of its input before it creates or writes anything. Errors that are
 the user's (`mss.errors.MssError`) print one line and exit 2; `--debug` shows the traceback.
+Output lines are never wrapped by the program (a log file keeps each message on one line); with
+`--json` a command prints its result as one JSON object on stdout and everything else on stderr.
 """
 
 import argparse
+import json
 import sys
 import warnings
 
@@ -12,7 +15,9 @@ from rich.console import Console
 
 from mss.errors import MssError
 
+from . import __version__
 from .commands import COMMANDS
+from .commands.outcome import Outcome
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -21,6 +26,7 @@ EXIT_INTERRUPTED = 130
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mss-layout", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="show tracebacks of refused input")
+    parser.add_argument("--version", action="version", version=f"mss-layout {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for command in COMMANDS:
         command.register(sub)
@@ -38,18 +44,23 @@ def _show_warnings(command: str) -> None:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    console = Console()
+    as_json = getattr(args, "json", False) is True
+    console = Console(stderr=as_json, soft_wrap=True)
     _show_warnings(args.command)
     try:
-        return args.run(args, console)
+        outcome = args.run(args, console)
     except MssError as error:
         if args.debug:
             raise
         print(f"mss-layout {args.command}: error: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        outcome = Outcome(EXIT_BAD_INPUT, {"error": str(error)})
     except KeyboardInterrupt:
         print(f"mss-layout {args.command}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        outcome = Outcome(EXIT_INTERRUPTED, {"error": "interrupted"})
+    status, result = outcome if isinstance(outcome, Outcome) else (outcome, {})
+    if as_json:
+        print(json.dumps({"command": args.command, "exit_status": status, **result}), flush=True)
+    return status
 
 
 if __name__ == "__main__":

@@ -6,13 +6,14 @@ import sys
 from pathlib import Path
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from mss.files import write_text_atomic
 from mss.grid import DEFAULT_MAX_POINTS, check_grid_size
 
 from .errors import RunDirError
 from .experiment import load_experiment
+from .commands.outcome import Outcome
+from .progress import Counter
 from .recording import RECORDING_NAME, Recorder
 from .run import Run, RunSettings, best_candidate
 from .run_outputs import write_best, write_candidates_csv
@@ -60,7 +61,8 @@ def read_run_info(run_dir: Path) -> dict:
 def optimise(
     experiment_path: Path, run_dir: Path, overrides: dict, resume: bool, console: Console,
     record: bool = True, max_points: int = DEFAULT_MAX_POINTS, storage: str | None = None,
-) -> int:
+) -> Outcome:
+    """Run (or resume) the search; the outcome's result is what `optimise --json` prints."""
     experiment, scene = load_experiment(experiment_path)
     check_grid_size(scene.workspace, max_points, experiment.scene)
     settings = RunSettings(**(experiment.optimiser.model_dump() | overrides))
@@ -69,38 +71,44 @@ def optimise(
     journal = run.open_journal(run_dir, storage)
     write_run_info(run_dir, experiment_path, experiment, settings, storage)
     recorder = Recorder(run_dir / RECORDING_NAME, scene, run.space, experiment, name=run_dir.name) if record else None
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    already = {c.id for c in journal.candidates() if c.evaluated}
     try:
-        with Progress(*columns, console=console) as bars:
-            task = bars.add_task("best -", total=settings.budget)
+        with Counter(console, "optimise", settings.budget, "candidates", done=len(already)) as counter:
+            seen = set(already)
 
             def on_finish(candidate, best):
                 if recorder is not None:
                     recorder.on_finish(candidate, best)
                 if candidate.evaluated:
-                    bars.advance(task)
+                    seen.add(candidate.id)
                 volume = f"{best.volumes['feasible_m3']:.3f} m^3 (#{best.id})" if best else "-"
-                bars.update(task, description=f"best {volume}")
+                counter.update(len(seen), f"best {volume}")
 
             run.on_finish = on_finish
             candidates = run.execute()
     except KeyboardInterrupt:
         write_candidates_csv(run_dir / "candidates.csv", journal.candidates(), run.space.names)
         print(f"mss-layout optimise: interrupted; the journal is intact. Resume with: mss-layout optimise {experiment_path} --out {run_dir} --resume", file=sys.stderr)
-        return 130
+        return Outcome(130, {"run_dir": str(run_dir), "error": "interrupted", "resume": f"mss-layout optimise {experiment_path} --out {run_dir} --resume"})
     finally:
         if recorder is not None:
             recorder.close()
     write_candidates_csv(run_dir / "candidates.csv", candidates, run.space.names)
     best = best_candidate(candidates)
+    evaluated = sum(c.evaluated for c in candidates)
+    result = {"run_dir": str(run_dir), "candidates": len(candidates), "evaluated": evaluated, "rejected": len(candidates) - evaluated}
     if best is None:
         console.print("no candidate met the constraints; nothing written to best/")
-        return 1
+        return Outcome(1, result | {"best": None})
     data = write_best(run_dir / "best", run.space.layout(best.values, baseline=best.id == 0), best, candidates[0])
-    evaluated = sum(c.evaluated for c in candidates)
     console.print(
         f"best: candidate {best.id}, feasible {best.volumes['feasible_m3']:.3f} m^3 "
         f"(baseline {data['baseline_volume_m3']:.3f} m^3, {100 * (data['improvement_ratio'] - 1):+.1f}%); "
         f"{evaluated} evaluated, {len(candidates) - evaluated} rejected; wrote {run_dir}/"
     )
-    return 0
+    best_result = {
+        "candidate": best.id, "values": dict(zip(run.space.names, best.values)), "volume_m3": best.volumes,
+        "baseline_volume_m3": data["baseline_volume_m3"], "improvement_m3": data["improvement_m3"],
+        "improvement_ratio": data["improvement_ratio"], "scene": str(run_dir / "best" / "scene.yaml"),
+    }
+    return Outcome(0, result | {"best": best_result})

@@ -8,6 +8,8 @@ from pathlib import Path
 
 from rich.console import Console
 
+from .outcome import Outcome, add_json_flag
+
 EXIT_INFEASIBLE = 1
 
 
@@ -22,10 +24,11 @@ def register(sub):
         "--point", choices=("E", "D"), default="E",
         help="which point the rows give: E, the manipulator coupling (default; D = E + [0, 0, coupling_offset]), or D",
     )
+    add_json_flag(p)
     p.set_defaults(run=run)
 
 
-def run(args, console: Console) -> int:
+def run(args, console: Console) -> Outcome:
     from mss.kinematics import platform_from_coupling
     from mss.path_check import check_path, read_path_csv
     from mss.scene import load_scene
@@ -35,15 +38,21 @@ def run(args, console: Console) -> int:
     points = path.points if args.point == "D" else platform_from_coupling(path.points, scene.mss.coupling_offset)
     result = check_path(scene, points)
     moves = f"{result.moves} move{'s' if result.moves != 1 else ''}"
+    data = {"path": str(args.path), "point": args.point, "feasible": result.feasible, "moves": result.moves, "length_m": result.length}
     if result.feasible:
         _say(console, f"OK: {args.path}: {moves}, {result.length:.3f} m of D path, collision-free and force-feasible along every move")
-        return 0
+        return Outcome(0, data | {"first_infeasible_move": None, "problems": []})
     first = result.first_problem
     rows = f"lines {path.lines[first.move]} -> {path.lines[first.move + 1]}"
     _say(console, f"INFEASIBLE: {args.path}: move {first.move + 1} of {result.moves} ({rows}): {first.detail}")
     for problem in result.problems[1:]:
         _say(console, f"  also: {problem.detail}")
-    return EXIT_INFEASIBLE
+    move = {"number": first.move + 1, "from_line": int(path.lines[first.move]), "to_line": int(path.lines[first.move + 1])}
+    problems = [
+        {"cause": p.cause, "pulley": scene.mss.pulleys[p.part].name if p.part >= 0 else None, "obstacle": p.obstacle, "at_m": p.at, "detail": p.detail}
+        for p in result.problems
+    ]
+    return Outcome(EXIT_INFEASIBLE, data | {"first_infeasible_move": move, "problems": problems})
 
 
 def _say(console: Console, text: str) -> None:

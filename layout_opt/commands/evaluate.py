@@ -8,6 +8,7 @@ from rich.table import Table
 from mss.grid import DEFAULT_MAX_POINTS, check_grid_size
 
 from ..errors import UsageError
+from .outcome import Outcome, add_json_flag
 
 
 def register(sub):
@@ -22,10 +23,11 @@ def register(sub):
         "--collision-map", choices=("grid", "exact"), default="grid",
         help="collision_map.stl from the grid (default) or the exact mesh of mss.exact_map (slower; adds exact_volume_m3)",
     )
+    add_json_flag(p)
     p.set_defaults(run=run)
 
 
-def run(args, console: Console) -> int:
+def run(args, console: Console) -> Outcome:
     from mss.evaluate import evaluate
     from mss.scene import load_scene
 
@@ -60,7 +62,8 @@ def run(args, console: Console) -> int:
         args.rrd.parent.mkdir(parents=True, exist_ok=True)
         record_scene(args.rrd, scene, maps)
         console.print(f"wrote {args.rrd} (open with: rerun {args.rrd})")
-    return 0
+    written = sorted(p.name for p in args.out.iterdir() if p.is_file())
+    return Outcome(0, {"out": str(args.out), "files": written, "rrd": None if args.rrd is None else str(args.rrd), "summary": data, "seconds": timings})
 
 
 def _prepare_folder(folder: Path) -> None:

@@ -4,16 +4,19 @@ from pathlib import Path
 
 from rich.console import Console
 
+from .outcome import Outcome, add_json_flag
+
 
 def register(sub):
     p = sub.add_parser("export", help="write a run's candidate (default: the best) as a bundle for the lab: scene, URDF, STL maps, floor plan, report")
     p.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="the --out folder of an optimise run")
     p.add_argument("--candidate", type=int, metavar="ID", help="candidate id (default: the best of the run)")
     p.add_argument("--out", type=Path, required=True, help="bundle folder (created after validation; a previous bundle there is replaced)")
+    add_json_flag(p)
     p.set_defaults(run=run)
 
 
-def run(args, console: Console) -> int:
+def run(args, console: Console) -> Outcome:
     from ..export import check_out_folder, choose_candidate, export_bundle, open_run
 
     view = open_run(args.run_dir)
@@ -30,4 +33,7 @@ def run(args, console: Console) -> int:
     if not result.reproduces_journal:
         console.print("[yellow]warning: the bundled scene does not reproduce the journal's volumes; see report.md[/yellow]")
     console.print(f"wrote {args.out}/: {', '.join(f for f in result.files if '/' not in f)}")
-    return 0
+    return Outcome(0, {
+        "out": str(args.out), "candidate": candidate.id, "files": result.files, "changes": result.changes,
+        "volume_m3": {"before": result.before, "after": result.after}, "reproduces_journal": result.reproduces_journal,
+    })

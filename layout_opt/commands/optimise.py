@@ -7,6 +7,7 @@ from rich.console import Console
 from mss.grid import DEFAULT_MAX_POINTS
 
 from ..errors import UsageError
+from .outcome import add_json_flag
 
 
 def register(sub):
@@ -23,10 +24,11 @@ def register(sub):
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address (tcp://host:8786), or 'local' for a LocalCluster of --workers processes")
     p.add_argument("--storage", metavar="URL", help="journal database (default sqlite:///RUN_DIR/study.db); drivers given the same URL share the run, e.g. postgresql://host/db")
     p.add_argument("--max-points", type=int, default=DEFAULT_MAX_POINTS, help=f"refuse scenes with larger grids (default {DEFAULT_MAX_POINTS:,})")
+    add_json_flag(p)
     p.set_defaults(run=run)
 
 
-def run(args, console: Console) -> int:
+def run(args, console: Console):
     from ..optimise import optimise
 
     for flag in ("budget", "workers"):

@@ -176,3 +176,13 @@ def test_bundle_lab_files_hold_the_layout_and_its_maps(bundle):
         np.testing.assert_allclose(robot.get_transform(obstacle.name, "world"), obstacle.transform, atol=1e-12)
         np.testing.assert_allclose(objects[obstacle.name].pose, obstacle.transform, atol=1e-12)
     assert len(robot.collision_scene.geometry) == len(scene.obstacles) + len(maps)  # every mesh file found
+
+
+def test_export_json_names_the_bundle(run_dir, candidates, tmp_path, capsys):
+    out = tmp_path / "bundle"
+    assert main(["export", str(run_dir), "--out", str(out), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    best = best_of(candidates)
+    assert (result["command"], result["exit_status"], result["candidate"]) == ("export", 0, best.id)
+    assert result["volume_m3"]["after"]["feasible"] == best.volumes["feasible_m3"]
+    assert sorted(result["files"]) == sorted(json.loads((out / MANIFEST).read_text())["files"])

@@ -198,3 +198,20 @@ def test_command_exit_status_and_one_line_reports(tmp_path, pole_scene_file, cap
     assert err.count("\n") == 1 and "broken.csv: line 3, column 'z'" in err
     assert main(["check-path", str(pole_scene_file), str(tmp_path / "missing.csv")]) == 2
     assert "file not found" in capsys.readouterr().err
+
+
+def test_command_json_gives_one_result_object_on_stdout(tmp_path, pole_scene_file, capsys):
+    import json
+
+    as_d = _write(tmp_path / "as_d.csv", "x,y,z\n" + "\n".join(f"{x},{y},{z}" for x, y, z in (D1, D2)) + "\n")
+    assert main(["check-path", str(pole_scene_file), str(as_d), "--point", "D", "--json"]) == 1
+    captured = capsys.readouterr()
+    result = json.loads(captured.out)
+    assert captured.err.startswith("INFEASIBLE:")
+    assert (result["command"], result["exit_status"], result["feasible"], result["moves"]) == ("check-path", 1, False, 1)
+    assert result["length_m"] == pytest.approx(np.linalg.norm(D2 - D1))
+    assert result["first_infeasible_move"] == {"number": 1, "from_line": 2, "to_line": 3}
+    assert {"cause": "cable", "pulley": "p1", "obstacle": "pole"}.items() <= result["problems"][0].items()
+    assert main(["check-path", str(pole_scene_file), str(tmp_path / "missing.csv"), "--json"]) == 2
+    refused = json.loads(capsys.readouterr().out)
+    assert refused["exit_status"] == 2 and "file not found" in refused["error"]
