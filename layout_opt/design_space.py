@@ -89,6 +89,25 @@ class DesignSpace:
             scene = _write(scene, group, target, axis, value)
         return scene
 
+    def position_bounds(self, thickness: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Target name -> (min, max) [m] of the box its position (pulley, obstacle origin) may move in.
+
+        Targets with a moving x, y or z only; along an axis that does not move the box spans
+        `thickness` [m] around the axis's value (fixed axes applied).
+        """
+        start = self.layout(self.baseline)
+        bounds = {}
+        for axis in self.axes:
+            if axis.axis not in ("x", "y", "z"):
+                continue
+            if axis.target not in bounds:
+                centre = np.array([_read(start, axis.group, axis.target, a) for a in "xyz"])
+                bounds[axis.target] = (centre - thickness / 2, centre + thickness / 2)
+            low, high = bounds[axis.target]
+            k = "xyz".index(axis.axis)
+            low[k], high[k] = axis.low, axis.high
+        return bounds
+
     def to_unit(self, values) -> np.ndarray:
         return (np.asarray(values, float) - self.low) / (self.high - self.low)
 

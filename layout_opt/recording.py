@@ -225,19 +225,8 @@ class Recorder:
         """Pulley name -> (min, max) [m] of the box it may move in (movable pulleys only)."""
         if self.space is None:
             return {}
-        bounds = {}
-        positions = {p.name: np.array(p.position, float) for p in self.scene.mss.pulleys}
-        for group, target, axis, value in self.space.fixed:
-            if group == "pulleys":
-                positions[target]["xyz".index(axis)] = value
-        for axis in self.space.axes:
-            if axis.group != "pulleys":
-                continue
-            low, high = bounds.get(axis.target, (positions[axis.target] - PULLEY_BOUND_THICKNESS / 2, positions[axis.target] + PULLEY_BOUND_THICKNESS / 2))
-            k = "xyz".index(axis.axis)
-            low[k], high[k] = axis.low, axis.high
-            bounds[axis.target] = (low, high)
-        return bounds
+        pulleys = {p.name for p in self.scene.mss.pulleys}
+        return {name: box for name, box in self.space.position_bounds(PULLEY_BOUND_THICKNESS).items() if name in pulleys}
 
     def _legend(self) -> str:
         lines = ["## Colours", "", "**Collision map** (W_c, where a cable or the platform touches an obstacle), by the obstacle that blocks:", ""]
