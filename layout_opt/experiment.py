@@ -122,13 +122,14 @@ def load_experiment(path) -> tuple[Experiment, Scene]:
     except SceneError as error:
         raise ExperimentError(path, "scene", str(error)) from None
     experiment = experiment.model_copy(update={"scene": scene_path})
-    _check_against_scene(path, experiment, scene)
+    check_against_scene(path, experiment, scene)
     if not DesignSpace.from_experiment(experiment, scene).axes:
         raise ExperimentError(path, "search", "no axis moves", "give at least one range [low, high] with low < high")
     return experiment, scene
 
 
-def _check_against_scene(path: Path, experiment: Experiment, scene: Scene) -> None:
+def check_against_scene(path: Path, experiment: Experiment, scene: Scene) -> None:
+    """Refuse (`ExperimentError` naming `path`) search or required-point names that `scene` lacks."""
     obstacles = [o.name for o in scene.obstacles]
     pulleys = [p.name for p in scene.mss.pulleys]
     for group, known, bounds in (("obstacles", obstacles, experiment.search.obstacles), ("pulleys", pulleys, experiment.search.pulleys)):

@@ -1,0 +1,190 @@
+"""The editor's 3D scene in viser: the lab, its gizmos, the cables to the probe, and the maps.
+
+Scene tree (lab frame: metres, z up):
+
+    /lab/workspace                 line segments: the grid box of D positions
+    /lab/bounds/<name>             wireframe box: the search bounds of a pulley or obstacle origin
+    /lab/obstacles/<name>          transform gizmo at (x, y, z) turned by yaw: drags in the floor
+                                   plane and about z only
+    /lab/obstacles/<name>/mesh     the obstacle's surface (its roll and pitch under the gizmo)
+    /lab/pulleys/<name>            transform gizmo, translation only; /sphere under it
+    /lab/cables                    line segments from each pulley to D (the probe point)
+    /lab/probe                     sphere at D: green feasible, red not
+    /lab/required/<k>              spheres at the experiment's required_feasible points
+    /lab/maps/collision/<obstacle> W_c, the part whose nearest grid point that obstacle blocks
+    /lab/maps/force/<bound>        W_f, the part whose nearest grid point has that bound binding
+
+The maps are the meshes `mss.maps.map_mesh` makes for the STL files, split by colour, as the
+recording colours them; a map whose mask did not change is not sent again.
+"""
+
+from typing import Callable
+
+import numpy as np
+import trimesh
+import viser
+
+from mss.maps import map_mesh
+from mss.scene import Scene
+
+from ..recording import (
+    CABLE_COLOURS, FEASIBLE_COLOUR, NO_DISTRIBUTION_COLOUR, OVERLOAD_COLOUR, SLACK_COLOUR, nearest_in_mask, obstacle_colour,
+)
+from .session import Update
+
+BOUND_THICKNESS = 0.05  # m: a bounds box along an axis that does not move
+BOUND_COLOUR = (200, 150, 0)
+INFEASIBLE_COLOUR = (220, 40, 40)
+WORKSPACE_COLOUR = (90, 90, 90)
+FORCE_GROUPS = (("slack", SLACK_COLOUR), ("overload", OVERLOAD_COLOUR), ("no_distribution", NO_DISTRIBUTION_COLOUR))
+GIZMO_SCALE = 0.6
+PULLEY_RADIUS = 0.08
+PROBE_RADIUS = 0.06
+CABLE_THICKNESS = 0.012
+CAMERA_OFFSET = np.array([-0.55, -1.0, 0.75])  # from the workspace centre, in workspace diagonals
+MAP_OPACITY = 0.35
+
+
+def yaw_quaternion(yaw: float) -> np.ndarray:
+    """wxyz of a rotation by `yaw` [rad] about z."""
+    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+
+
+def quaternion_yaw(wxyz) -> float:
+    """Yaw [rad] of a rotation about z given as wxyz (the part about z of any rotation)."""
+    w, x, y, z = wxyz
+    return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
+
+def box_edges(low, high) -> np.ndarray:
+    """(12, 2, 3) the edges of the axis-aligned box [low, high]."""
+    corners = np.array([[(low, high)[i][0], (low, high)[j][1], (low, high)[k][2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    pairs = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
+    return corners[np.array(pairs)]
+
+
+def split_by_label(mesh: trimesh.Trimesh, vertex_labels: np.ndarray) -> dict[int, trimesh.Trimesh]:
+    """Label -> the faces of `mesh` whose first vertex has that label (vertices re-indexed)."""
+    face_labels = vertex_labels[mesh.faces[:, 0]]
+    parts = {}
+    for label in np.unique(face_labels):
+        faces = mesh.faces[face_labels == label]
+        used, inverse = np.unique(faces, return_inverse=True)
+        parts[int(label)] = trimesh.Trimesh(mesh.vertices[used], inverse.reshape(-1, 3), process=False)
+    return parts
+
+
+class LabDrawing:
+    """Draws a layout into `server.scene` and reports gizmo drags.
+
+    `on_obstacle_drag(name, x, y, yaw)` and `on_pulley_drag(name, position)` are called (in
+    order, on viser's event loop) for every pose a gizmo reports.
+    """
+
+    def __init__(self, server: viser.ViserServer, scene: Scene, space=None,
+                 on_obstacle_drag: Callable | None = None, on_pulley_drag: Callable | None = None):
+        self.server = server
+        self.obstacle_gizmos: dict[str, viser.TransformControlsHandle] = {}
+        self.pulley_gizmos: dict[str, viser.TransformControlsHandle] = {}
+        self._map_nodes: dict[str, dict[str, object]] = {"collision": {}, "force": {}}
+        self._map_masks: dict[str, bytes] = {}
+        self._on_obstacle_drag, self._on_pulley_drag = on_obstacle_drag, on_pulley_drag
+        self.obstacle_names = [o.name for o in scene.obstacles]
+        server.scene.set_up_direction("+z")
+        low, high = np.asarray(scene.workspace.min), np.asarray(scene.workspace.max)
+        server.initial_camera.look_at = (low + high) / 2
+        server.initial_camera.position = (low + high) / 2 + CAMERA_OFFSET * np.linalg.norm(high - low)
+        self._draw_static(scene, space)
+
+    def _draw_static(self, scene: Scene, space) -> None:
+        add = self.server.scene
+        ws = scene.workspace
+        edges = box_edges(ws.min, ws.max)
+        add.add_line_segments("/lab/workspace", edges, colors=WORKSPACE_COLOUR, thickness=0.01)
+        for name, (low, high) in (space.position_bounds(BOUND_THICKNESS) if space is not None else {}).items():
+            add.add_line_segments(f"/lab/bounds/{name}", box_edges(low, high), colors=BOUND_COLOUR, thickness=0.015)
+        for index, obstacle in enumerate(scene.obstacles):
+            gizmo = add.add_transform_controls(
+                f"/lab/obstacles/{obstacle.name}", scale=GIZMO_SCALE, active_axes=(True, True, False), disable_sliders=False,
+                position=obstacle.pose.xyz, wxyz=yaw_quaternion(obstacle.pose.rpy[2]),
+            )
+            local = obstacle.local_mesh()
+            roll, pitch, _ = obstacle.pose.rpy
+            tilt = trimesh.transformations.quaternion_from_euler(roll, pitch, 0.0, "sxyz")  # Ry(pitch) Rx(roll), wxyz
+            add.add_mesh_simple(f"/lab/obstacles/{obstacle.name}/mesh", np.asarray(local.vertices, np.float32),
+                                np.asarray(local.faces, np.uint32), color=obstacle_colour(index), wxyz=tilt)
+            gizmo.on_update(self._obstacle_callback(obstacle.name))
+            self.obstacle_gizmos[obstacle.name] = gizmo
+        for index, pulley in enumerate(scene.mss.pulleys):
+            gizmo = add.add_transform_controls(f"/lab/pulleys/{pulley.name}", scale=GIZMO_SCALE, disable_rotations=True, position=pulley.position)
+            add.add_icosphere(f"/lab/pulleys/{pulley.name}/sphere", radius=PULLEY_RADIUS, color=CABLE_COLOURS[index % len(CABLE_COLOURS)])
+            add.add_label(f"/lab/pulleys/{pulley.name}/label", pulley.name, position=(0.0, 0.0, 2 * PULLEY_RADIUS))
+            gizmo.on_update(self._pulley_callback(pulley.name))
+            self.pulley_gizmos[pulley.name] = gizmo
+
+    def _obstacle_callback(self, name: str):
+        async def moved(event) -> None:
+            if self._on_obstacle_drag is not None:
+                x, y, _ = event.target.position
+                self._on_obstacle_drag(name, float(x), float(y), quaternion_yaw(event.target.wxyz))
+        return moved
+
+    def _pulley_callback(self, name: str):
+        async def moved(event) -> None:
+            if self._on_pulley_drag is not None:
+                self._on_pulley_drag(name, tuple(float(v) for v in event.target.position))
+        return moved
+
+    # --- per update ---------------------------------------------------------------------------
+
+    def place(self, scene: Scene) -> None:
+        """Put every gizmo at the layout's pose (after an edit that did not come from it)."""
+        for obstacle in scene.obstacles:
+            gizmo = self.obstacle_gizmos[obstacle.name]
+            gizmo.position = obstacle.pose.xyz
+            gizmo.wxyz = yaw_quaternion(obstacle.pose.rpy[2])
+        for pulley in scene.mss.pulleys:
+            self.pulley_gizmos[pulley.name].position = pulley.position
+
+    def draw(self, update: Update) -> None:
+        """The parts of the scene that follow the evaluation: cables, probe, required points, maps."""
+        add = self.server.scene
+        pulleys = update.scene.mss.pulley_positions
+        d = update.probe_point
+        segments = np.stack([pulleys, np.broadcast_to(d, pulleys.shape)], axis=1)
+        colours = np.array([CABLE_COLOURS[i % len(CABLE_COLOURS)] for i in range(len(pulleys))], np.uint8)[:, None, :].repeat(2, axis=1)
+        add.add_line_segments("/lab/cables", segments, colors=colours, thickness=CABLE_THICKNESS)
+        add.add_icosphere("/lab/probe", radius=PROBE_RADIUS, position=tuple(d),
+                          color=FEASIBLE_COLOUR if update.probe.feasible else INFEASIBLE_COLOUR)
+        if update.status is not None:
+            for k, (point, ok) in enumerate(zip(update.status.required, update.status.required_ok)):
+                add.add_icosphere(f"/lab/required/{k}", radius=PROBE_RADIUS, position=tuple(point),
+                                  color=FEASIBLE_COLOUR if ok else INFEASIBLE_COLOUR, opacity=0.7)
+        maps = update.maps
+        self._draw_map("collision", ~maps.collision_free, maps.collision.blocking_obstacle,
+                       {j: (name, obstacle_colour(j)) for j, name in enumerate(self.obstacle_names)}, maps)
+        self._draw_map("force", ~maps.force_feasible, maps.tension.limiting_bound,
+                       {bound: group for bound, group in zip((0, 1, -1), FORCE_GROUPS)}, maps)
+
+    def _draw_map(self, kind: str, mask: np.ndarray, labels: np.ndarray, groups: dict, maps) -> None:
+        """Redraw map `kind` (only if its mask changed), one mesh per label in `groups` {label: (name, rgb)}."""
+        key = mask.tobytes() + labels.tobytes()
+        if self._map_masks.get(kind) == key:
+            return
+        self._map_masks[kind] = key
+        mesh = map_mesh(maps.grid, mask)
+        parts = {}
+        if len(mesh.faces):
+            vertex_labels = labels[nearest_in_mask(maps, mask, mesh.vertices)]
+            parts = split_by_label(mesh, vertex_labels)
+        nodes = self._map_nodes[kind]
+        shown = set()
+        for label, part in parts.items():
+            name, colour = groups.get(label, ("other", NO_DISTRIBUTION_COLOUR))
+            nodes[name] = self.server.scene.add_mesh_simple(
+                f"/lab/maps/{kind}/{name}", np.asarray(part.vertices, np.float32), np.asarray(part.faces, np.uint32),
+                color=colour, opacity=MAP_OPACITY, side="double", cast_shadow=False, receive_shadow=False,
+            )
+            shown.add(name)
+        for name in [n for n in nodes if n not in shown]:
+            nodes.pop(name).remove()
