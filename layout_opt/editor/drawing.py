@@ -41,7 +41,7 @@ GIZMO_SCALE = 0.6
 PULLEY_RADIUS = 0.08
 PROBE_RADIUS = 0.06
 CABLE_THICKNESS = 0.012
-CAMERA_OFFSET = np.array([-0.55, -1.0, 0.75])  # from the workspace centre, in workspace diagonals
+CAMERA_OFFSET = np.array([-0.4, -0.75, 0.55])  # from the workspace centre, in workspace diagonals
 MAP_OPACITY = 0.35
 
 
@@ -89,6 +89,8 @@ class LabDrawing:
         self._map_nodes: dict[str, dict[str, object]] = {"collision": {}, "force": {}}
         self._map_masks: dict[str, bytes] = {}
         self._on_obstacle_drag, self._on_pulley_drag = on_obstacle_drag, on_pulley_drag
+        self._cables = self._probe = None
+        self._required: dict[int, object] = {}
         self.obstacle_names = [o.name for o in scene.obstacles]
         server.scene.set_up_direction("+z")
         low, high = np.asarray(scene.workspace.min), np.asarray(scene.workspace.max)
@@ -105,7 +107,7 @@ class LabDrawing:
             add.add_line_segments(f"/lab/bounds/{name}", box_edges(low, high), colors=BOUND_COLOUR, thickness=0.015)
         for index, obstacle in enumerate(scene.obstacles):
             gizmo = add.add_transform_controls(
-                f"/lab/obstacles/{obstacle.name}", scale=GIZMO_SCALE, active_axes=(True, True, False), disable_sliders=False,
+                f"/lab/obstacles/{obstacle.name}", scale=GIZMO_SCALE, active_axes=(True, True, False), depth_test=False,
                 position=obstacle.pose.xyz, wxyz=yaw_quaternion(obstacle.pose.rpy[2]),
             )
             local = obstacle.local_mesh()
@@ -116,7 +118,8 @@ class LabDrawing:
             gizmo.on_update(self._obstacle_callback(obstacle.name))
             self.obstacle_gizmos[obstacle.name] = gizmo
         for index, pulley in enumerate(scene.mss.pulleys):
-            gizmo = add.add_transform_controls(f"/lab/pulleys/{pulley.name}", scale=GIZMO_SCALE, disable_rotations=True, position=pulley.position)
+            gizmo = add.add_transform_controls(f"/lab/pulleys/{pulley.name}", scale=GIZMO_SCALE, disable_rotations=True,
+                                          depth_test=False, position=pulley.position)
             add.add_icosphere(f"/lab/pulleys/{pulley.name}/sphere", radius=PULLEY_RADIUS, color=CABLE_COLOURS[index % len(CABLE_COLOURS)])
             add.add_label(f"/lab/pulleys/{pulley.name}/label", pulley.name, position=(0.0, 0.0, 2 * PULLEY_RADIUS))
             gizmo.on_update(self._pulley_callback(pulley.name))
@@ -147,19 +150,27 @@ class LabDrawing:
             self.pulley_gizmos[pulley.name].position = pulley.position
 
     def draw(self, update: Update) -> None:
-        """The parts of the scene that follow the evaluation: cables, probe, required points, maps."""
+        """The parts of the scene that follow the evaluation: cables, probe, required points, maps.
+
+        Nodes made once are updated in place (cheaper than a new node per update)."""
         add = self.server.scene
         pulleys = update.scene.mss.pulley_positions
         d = update.probe_point
-        segments = np.stack([pulleys, np.broadcast_to(d, pulleys.shape)], axis=1)
-        colours = np.array([CABLE_COLOURS[i % len(CABLE_COLOURS)] for i in range(len(pulleys))], np.uint8)[:, None, :].repeat(2, axis=1)
-        add.add_line_segments("/lab/cables", segments, colors=colours, thickness=CABLE_THICKNESS)
-        add.add_icosphere("/lab/probe", radius=PROBE_RADIUS, position=tuple(d),
-                          color=FEASIBLE_COLOUR if update.probe.feasible else INFEASIBLE_COLOUR)
+        segments = np.stack([pulleys, np.broadcast_to(d, pulleys.shape)], axis=1).astype(np.float32)
+        probe_colour = FEASIBLE_COLOUR if update.probe.feasible else INFEASIBLE_COLOUR
+        if self._cables is None:
+            colours = np.array([CABLE_COLOURS[i % len(CABLE_COLOURS)] for i in range(len(pulleys))], np.uint8)[:, None, :].repeat(2, axis=1)
+            self._cables = add.add_line_segments("/lab/cables", segments, colors=colours, thickness=CABLE_THICKNESS)
+            self._probe = add.add_icosphere("/lab/probe", radius=PROBE_RADIUS, position=tuple(d), color=probe_colour)
+        else:
+            self._cables.points = segments
+            self._probe.position, self._probe.color = tuple(d), probe_colour
         if update.status is not None:
             for k, (point, ok) in enumerate(zip(update.status.required, update.status.required_ok)):
-                add.add_icosphere(f"/lab/required/{k}", radius=PROBE_RADIUS, position=tuple(point),
-                                  color=FEASIBLE_COLOUR if ok else INFEASIBLE_COLOUR, opacity=0.7)
+                colour = FEASIBLE_COLOUR if ok else INFEASIBLE_COLOUR
+                if k not in self._required:
+                    self._required[k] = add.add_icosphere(f"/lab/required/{k}", radius=PROBE_RADIUS, position=tuple(point), color=colour, opacity=0.7)
+                self._required[k].position, self._required[k].color = tuple(point), colour
         maps = update.maps
         self._draw_map("collision", ~maps.collision_free, maps.collision.blocking_obstacle,
                        {j: (name, obstacle_colour(j)) for j, name in enumerate(self.obstacle_names)}, maps)
