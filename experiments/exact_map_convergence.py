@@ -25,7 +25,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from mss.collision import collisions  # noqa: E402
-from mss.collision_reference import collisions_reference, mesh_cache  # noqa: E402
+from mss.collision import collisions_reference  # noqa: E402
 from mss.exact_map import exact_collision_map  # noqa: E402
 from mss.grid import workspace_grid  # noqa: E402
 from mss.scene import load_scene  # noqa: E402
@@ -46,10 +46,7 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     scene = load_scene(args.scene)
 
-    for obstacle in scene.obstacles:  # cold: no decomposition cached yet
-        if obstacle.kind == "mesh":
-            mesh_cache(obstacle.local_mesh()).pop("exact_map_pieces", None)
-    start = time.perf_counter()
+    start = time.perf_counter()  # cold: this process has decomposed no mesh yet
     exact = exact_collision_map(scene)
     cold = time.perf_counter() - start
     warm_map, warm, _ = timed(lambda: exact_collision_map(scene), repeats=1)

@@ -10,7 +10,7 @@ from typing import NamedTuple
 import fcl
 import numpy as np
 
-from mss.collision_reference import fcl_obstacle
+from mss.collision import fcl_obstacle
 from mss.scene import Scene
 
 

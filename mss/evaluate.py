@@ -14,6 +14,7 @@ from typing import Callable, Literal
 import numpy as np
 
 from .collision import CollisionResult, PointSet, collisions, collisions_reference, combine_columns, obstacle_collisions
+from .collision.culling import point_blocks
 from .grid import WorkspaceGrid, workspace_grid
 from .kinematics import cables as cable_vectors, kinematic_ok
 from .scene import Scene
@@ -179,12 +180,14 @@ class Evaluator:
         self._reachable: OrderedDict = OrderedDict()
         self._tension: OrderedDict = OrderedDict()
         self._columns: OrderedDict = OrderedDict()
+        self._blocks: OrderedDict = OrderedDict()  # the grid's culling blocks, per grid
         self.hits = {"kinematics": 0, "tension": 0, "obstacle": 0}
 
-    def _cached(self, cache: OrderedDict, key, compute, counter: str):
+    def _cached(self, cache: OrderedDict, key, compute, counter: str | None = None):
         if key in cache:
             cache.move_to_end(key)
-            self.hits[counter] += 1
+            if counter is not None:
+                self.hits[counter] += 1
             return cache[key]
         value = compute()
         cache[key] = value
@@ -219,7 +222,8 @@ class Evaluator:
         watch.lap("tension")
         geometry = (mss.cable_diameter, mss.platform_diameter, mss.coupling_offset, mss.coupling_diameter)
         mss_key = (grid_key, pulleys, geometry)
-        point_set = PointSet(points, mss)
+        blocks = self._cached(self._blocks, grid_key, lambda: point_blocks(np.ascontiguousarray(points.T)))
+        point_set = PointSet(points, mss, blocks)
         columns = [
             self._cached(self._columns, (mss_key, obstacle), lambda o=obstacle: _compact(obstacle_collisions(o, mss, point_set)), "obstacle")
             for obstacle in scene.obstacles

@@ -16,9 +16,10 @@ with obstacle O when
 
 W_c is the union of these sets over cables and obstacles, intersected with the workspace box.
 
-How. Every obstacle is cut into convex pieces C (a box is one piece; a cylinder is a prism on a
-polygon that contains its circle; a sphere is a polytope that contains it; a mesh is cut exactly
-into convex pieces by planes through its reflex edges, `convex_pieces`). For convex C and a
+How. Every obstacle is cut into convex pieces C by its shape (`mss.shapes`: a box is one piece;
+a cylinder is a prism on a polygon that contains its circle; a sphere is a polytope that contains
+it; a mesh is cut exactly into convex pieces by planes through its reflex edges,
+`mss.convex_decomposition`; the polytopes and manifold3d plumbing are in `mss.solids`). For convex C and a
 convex polytope Q containing the ball, C + Q = hull(vertices of C + vertices of Q). The shadow of
 a convex K from P (P outside K) is convex too, and hull(K, P + T (K - P)) is exactly its part
 {P + t (x - P) : x in K, 1 <= t <= T}, which holds every shadow point within R of P once
@@ -49,7 +50,7 @@ junctions), when its hull lies within `HULL_TOLERANCE` (50 um) of it at HULL_SAM
 points; the largest such distance is reported as the obstacle's excess. Everything else is
 handled per triangle, exactly.
 
-The cables of the reference (`mss.collision_reference`) are flat-ended cylinders; the capsule
+The cables of the reference (`mss.collision.reference`) are flat-ended cylinders; the capsule
 used here differs only by its two end caps: the cap at D lies inside the platform sphere when
 r_p >= r_c (otherwise the map is conservative there by r_c), and the cap at P_i matters only
 when P_i is within r_c of an obstacle, in which case every D collides anyway in this model (the
@@ -67,30 +68,28 @@ import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from functools import lru_cache
 
 import manifold3d as m3d
 import numpy as np
 import trimesh
 
-from .collision_reference import has_coupling_rod, mesh_cache
+from .collision import has_coupling_rod
+from .solids import (
+    GROWTH_TOLERANCE,
+    SolidError,
+    box_solid,
+    containing_ball,
+    containing_polygon,
+    hull,
+    manifold_arrays,
+    minkowski_points,
+    to_manifold,
+    union_solids,
+)
 
-GROWTH_TOLERANCE = 5e-4  # [m] a containing polytope exceeds its ball or circle by at most this
-MAX_SPHERE_SUBDIVISIONS = 5  # icosphere subdivisions: 5 has 10,242 vertices
-REFLEX_TOLERANCE = 1e-6  # [m] a vertex this little beyond a neighbour face's plane counts as flat
-PLANE_TOLERANCE = 1e-7  # [m] a reflex edge within this of a cutting plane lies in it
-MAX_CUT_TRIES = 40  # candidate planes tried on one piece before it goes per triangle
-MAX_CUTS = 5000  # plane cuts per obstacle; what is left after them goes per triangle
-MIN_PIECE_VOLUME = 1e-15  # [m^3] a cut must leave at least this much on both sides
-HULL_TOLERANCE = 5e-5  # [m] a piece that cutting cannot improve is taken as convex if its hull is this close
-HULL_SAMPLES = 4000  # random surface points (besides vertices, edge midpoints, face centres) for that test
 FAR_MARGIN = 1.01  # the far copy of a shadow lies 1 % beyond the farthest box corner
 PARALLEL_FROM = 200  # grown pieces from which the per-cable unions run in worker processes
 OUTPUT_TOLERANCE = 1e-6  # [m] manifold3d simplification of the final mesh (merges coplanar faces)
-
-
-class ExactMapError(RuntimeError):
-    """manifold3d refused a solid (not a manifold): a bug or a broken mesh, not user input."""
 
 
 @dataclass(frozen=True)
@@ -134,83 +133,6 @@ class ExactCollisionMap:
         return np.asarray(distance, dtype=float)
 
 
-# --- manifold3d <-> arrays --------------------------------------------------------------------
-
-
-def to_manifold(vertices, faces) -> m3d.Manifold:
-    """A closed triangle mesh (float64 vertices, outward winding) as a manifold3d solid."""
-    solid = m3d.Manifold(
-        m3d.Mesh64(vert_properties=np.array(vertices, dtype=np.float64, order="C"), tri_verts=np.array(faces, dtype=np.uint64, order="C"))
-    )
-    if solid.status() != m3d.Error.NoError or solid.is_empty():
-        raise ExactMapError(f"mesh is not a closed manifold for manifold3d ({solid.status()})")
-    return solid
-
-
-def manifold_arrays(solid: m3d.Manifold) -> tuple[np.ndarray, np.ndarray]:
-    """(vertices (n, 3) float64, faces (k, 3) int64) of a solid."""
-    mesh = solid.to_mesh64()
-    return np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3], np.asarray(mesh.tri_verts, dtype=np.int64)
-
-
-def manifold_trimesh(solid: m3d.Manifold) -> trimesh.Trimesh:
-    vertices, faces = manifold_arrays(solid)
-    return trimesh.Trimesh(vertices, faces, process=False)
-
-
-def hull(points) -> m3d.Manifold:
-    return m3d.Manifold.hull_points(np.ascontiguousarray(points, dtype=np.float64))
-
-
-def box_solid(box_min, box_max) -> m3d.Manifold:
-    box_min, box_max = np.asarray(box_min, float), np.asarray(box_max, float)
-    return m3d.Manifold.cube(tuple(box_max - box_min)).translate(tuple(box_min))
-
-
-# --- polytopes that contain balls and circles --------------------------------------------------
-
-
-@lru_cache(maxsize=None)
-def _unit_icosphere(subdivisions: int) -> tuple[np.ndarray, float]:
-    """Icosphere vertices scaled so every face is at distance 1 from the centre; circumradius."""
-    sphere = trimesh.creation.icosphere(subdivisions=subdivisions, radius=1.0)
-    triangles = sphere.vertices[sphere.faces]
-    normals = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    inradius = np.abs(np.einsum("ij,ij->i", normals, triangles[:, 0])).min()
-    vertices = sphere.vertices / inradius
-    vertices.flags.writeable = False
-    return vertices, float(np.linalg.norm(vertices, axis=1).max())
-
-
-def containing_ball(radius: float, tolerance: float = GROWTH_TOLERANCE) -> tuple[np.ndarray, float]:
-    """Vertices (k, 3) of a polytope containing the ball of `radius` [m] at 0, and its excess [m].
-
-    The coarsest icosphere (subdivisions 1..MAX_SPHERE_SUBDIVISIONS) whose circumradius exceeds
-    `radius` by at most `tolerance`, or the finest one.
-    """
-    for subdivisions in range(1, MAX_SPHERE_SUBDIVISIONS + 1):
-        vertices, circumradius = _unit_icosphere(subdivisions)
-        if radius * (circumradius - 1.0) <= tolerance:
-            break
-    return vertices * radius, radius * (circumradius - 1.0)
-
-
-def containing_polygon(radius: float, tolerance: float = GROWTH_TOLERANCE) -> tuple[np.ndarray, float]:
-    """Vertices (k, 2) of a regular polygon containing the circle of `radius` [m], its excess [m]."""
-    sections = 8
-    while radius * (1.0 / math.cos(math.pi / sections) - 1.0) > tolerance and sections < 4096:
-        sections *= 2
-    outer = radius / math.cos(math.pi / sections)
-    angles = 2.0 * math.pi * np.arange(sections) / sections
-    return np.stack([outer * np.cos(angles), outer * np.sin(angles)], axis=1), outer - radius
-
-
-def minkowski_points(vertices, offsets) -> np.ndarray:
-    """All sums (k * q, 3) of `vertices` (k, 3) and `offsets` (q, 3): hull = Minkowski sum."""
-    return (np.asarray(vertices, float)[:, None, :] + np.asarray(offsets, float)[None, :, :]).reshape(-1, 3)
-
-
 # --- obstacles as convex pieces ---------------------------------------------------------------
 
 
@@ -235,217 +157,23 @@ class ObstaclePieces:
     centre: np.ndarray | None = None
 
 
-def obstacle_pieces(obstacle, tolerance: float = GROWTH_TOLERANCE) -> ObstaclePieces:
-    """Convex pieces of one scene obstacle in the lab frame.
 
-    A mesh is decomposed once in its own frame (cached with the mesh, so moving the obstacle
-    costs only a transform).
-    """
+def obstacle_pieces(obstacle, tolerance: float = GROWTH_TOLERANCE) -> ObstaclePieces:
+    """Convex pieces of one scene obstacle in the lab frame: its shape's body-frame pieces moved
+    to its pose (a mesh is decomposed once, kept with the loaded mesh, so moving it costs only a
+    transform)."""
     transform = obstacle.transform
     rotation, origin = transform[:3, :3], transform[:3, 3]
 
     def to_lab(points):
         return np.asarray(points, float) @ rotation.T + origin
 
-    no_triangles = np.zeros((0, 3, 3))
-    if obstacle.kind == "box":
-        half = np.asarray(obstacle.box, float) / 2
-        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float) * half
-        return ObstaclePieces(obstacle.name, [to_lab(corners)], no_triangles, [])
-    if obstacle.kind == "cylinder":
-        polygon, excess = containing_polygon(obstacle.cylinder.radius, tolerance)
-        half = obstacle.cylinder.length / 2
-        prism = np.vstack([np.column_stack([polygon, np.full(len(polygon), z)]) for z in (-half, half)])
-        return ObstaclePieces(obstacle.name, [to_lab(prism)], no_triangles, [], excess)
-    if obstacle.kind == "sphere":
-        return ObstaclePieces(obstacle.name, [], no_triangles, [], 0.0, obstacle.sphere.radius, origin.copy())
-    convex, leftovers, hull_excess = mesh_pieces(obstacle.local_mesh())
-    leftovers = [(to_lab(vertices), faces) for vertices, faces in leftovers]
-    triangles = np.concatenate([vertices[faces] for vertices, faces in leftovers]) if leftovers else no_triangles
-    return ObstaclePieces(obstacle.name, [to_lab(v) for v in convex], triangles, leftovers, hull_excess)
+    body = obstacle.shape.convex_pieces(tolerance)
+    leftovers = [(to_lab(vertices), faces) for vertices, faces in body.leftovers]
+    triangles = np.concatenate([vertices[faces] for vertices, faces in leftovers]) if leftovers else np.zeros((0, 3, 3))
+    centre = origin.copy() if body.sphere_radius is not None else None
+    return ObstaclePieces(obstacle.name, [to_lab(v) for v in body.convex], triangles, leftovers, body.excess, body.sphere_radius, centre)
 
-
-def mesh_pieces(mesh: trimesh.Trimesh) -> tuple[list, list]:
-    """`convex_pieces` of a closed mesh in its own frame, cached with the (read-only) mesh.
-
-    Returns (convex vertex arrays, leftovers as (vertices, faces), hull excess [m]).
-    """
-    cache = mesh_cache(mesh)
-    if "exact_map_pieces" not in cache:
-        convex, leftovers, excess = convex_pieces(to_manifold(mesh.vertices, mesh.faces))
-        cache["exact_map_pieces"] = (convex, [manifold_arrays(piece) for piece in leftovers], excess)
-    return cache["exact_map_pieces"]
-
-
-def convex_pieces(solid: m3d.Manifold) -> tuple[list, list, float]:
-    """Cut a closed solid into convex pieces by planes through its reflex edges.
-
-    Returns (vertex arrays (k, 3) of convex pieces, closed solids left non-convex, the largest
-    sampled distance [m] by which an accepted piece's hull exceeds it). The pieces
-    are exact: their union is the solid (manifold3d's split is exact up to rounding). A cut plane
-    is the plane of a face next to a reflex edge (oriented so that faces lying in it stay with
-    their own side) or the bisector of the edge's two faces, whichever holds the most reflex
-    edges; each cut removes at least the edge it was chosen for (the classic notch cutting).
-    Adjacent convex pieces whose union is convex are merged afterwards. A piece is taken as
-    convex when no edge bends inwards by more than REFLEX_TOLERANCE and its hull adds at most
-    that mean thickness, or when its hull lies within HULL_TOLERANCE of it (sampled); the rest
-    are returned as leftovers (to be handled per triangle, exactly).
-    """
-    convex, leftovers, stack, cuts, excess = [], [], [solid], 0, 0.0
-    while stack:
-        piece = stack.pop()
-        if cuts >= MAX_CUTS:
-            leftovers.append(piece)
-            continue
-        tm = manifold_trimesh(piece)
-        notches = reflex_edges(tm)
-        if len(notches) == 0 and _hull_excess(piece) <= REFLEX_TOLERANCE * piece.surface_area():
-            convex.append(piece)
-            excess = max(excess, REFLEX_TOLERANCE)
-            continue
-        if len(notches):
-            halves = next(
-                (h for normal, offset in _cut_planes(tm, notches)[:MAX_CUT_TRIES] if (h := _clean_split(piece, normal, offset)) is not None),
-                None,
-            )
-            if halves is not None:
-                cuts += 1
-                for half in halves:
-                    stack.extend(half.decompose())
-                continue
-        distance = _hull_distance(piece, tm)  # no notch left, or none can be cut: accept its hull if close
-        if distance <= HULL_TOLERANCE:
-            convex.append(piece)
-            excess = max(excess, distance)
-        else:
-            leftovers.append(piece)
-    vertices = merge_convex([manifold_arrays(piece)[0] for piece in convex], [piece.volume() for piece in convex])
-    return vertices, leftovers, excess
-
-
-def reflex_edges(tm: trimesh.Trimesh) -> np.ndarray:
-    """Indices into `tm.face_adjacency` of the edges bent inwards by more than REFLEX_TOLERANCE.
-
-    For each edge, the vertex of each face not on the edge is measured against the plane of the
-    other face; a face thinner than 1e-9 m (a sliver: its normal is rounding noise) is not used
-    as the plane.
-    """
-    adjacency = tm.face_adjacency
-    if len(adjacency) == 0:
-        return np.zeros(0, dtype=np.int64)
-    edge_length = np.linalg.norm(np.diff(tm.vertices[tm.edges_unique], axis=1)[:, 0], axis=1)
-    longest = np.zeros(len(tm.faces))
-    np.maximum.at(longest, np.repeat(np.arange(len(tm.faces)), 3), edge_length[tm.faces_unique_edges.ravel()])
-    thickness = 2.0 * tm.area_faces / np.maximum(longest, 1e-300)
-    height = np.full(len(adjacency), -np.inf)
-    for plane_side in (0, 1):
-        face = adjacency[:, plane_side]
-        other_vertex = tm.face_adjacency_unshared[:, 1 - plane_side]
-        measured = np.einsum("ij,ij->i", tm.vertices[other_vertex] - tm.vertices[tm.faces[face, 0]], tm.face_normals[face])
-        height = np.maximum(height, np.where(thickness[face] > 1e-9, measured, -np.inf))
-    return np.nonzero(height > REFLEX_TOLERANCE)[0]
-
-
-def _clean_split(piece: m3d.Manifold, normal, offset: float):
-    """The two halves of `piece` cut by the plane n . x = offset, or None.
-
-    None if a half would be thinner than MIN_PIECE_VOLUME, or if, in both orientations of the
-    plane, a half keeps a face lying in the plane that faces the other half: that is a
-    zero-thickness flap (a face of the other side left behind), which no later cut can remove.
-    """
-    normal = np.asarray(normal, float)
-    for sign in (1.0, -1.0):
-        halves = piece.split_by_plane(tuple(sign * normal), float(sign * offset))
-        if min(half.volume() for half in halves) <= MIN_PIECE_VOLUME:
-            return None
-        if all(_no_flap(half, direction * sign * normal, sign * offset * direction) for half, direction in zip(halves, (1.0, -1.0))):
-            return halves
-    return None
-
-
-def _no_flap(half: m3d.Manifold, normal: np.ndarray, offset: float) -> bool:
-    """True if every face of `half` lying in the plane n . x = offset faces away from n's side...
-
-    `half` lies on the side n . x >= offset, so its faces in the plane must have outward normal -n.
-    """
-    vertices, faces = manifold_arrays(half)
-    triangles = vertices[faces]
-    in_plane = (np.abs(triangles @ normal - offset) < PLANE_TOLERANCE).all(axis=1)
-    if not in_plane.any():
-        return True
-    cross = np.cross(triangles[in_plane, 1] - triangles[in_plane, 0], triangles[in_plane, 2] - triangles[in_plane, 0])
-    return bool((cross @ normal <= 1e-18).all())
-
-
-def _cut_planes(tm: trimesh.Trimesh, notches: np.ndarray) -> list:
-    """Candidate (normal, offset) planes through reflex edges, most reflex edges held first."""
-    faces = tm.face_adjacency[notches]
-    ends = tm.vertices[tm.face_adjacency_edges[notches]]  # (k, 2, 3)
-    first, second = tm.face_normals[faces[:, 0]], tm.face_normals[faces[:, 1]]
-    bisector = first + second
-    length = np.linalg.norm(bisector, axis=1, keepdims=True)
-    bisector = np.where(length > 1e-12, bisector / np.maximum(length, 1e-300), first)
-    # A face plane's split normal points into its solid: faces lying in the plane stay with it.
-    normals = np.vstack([-first, -second, bisector])
-    offsets = np.einsum("ij,ij->i", normals, np.vstack([ends[:, 0]] * 3))
-    held = (np.abs(normals @ ends[:, 0].T - offsets[:, None]) < PLANE_TOLERANCE) & (
-        np.abs(normals @ ends[:, 1].T - offsets[:, None]) < PLANE_TOLERANCE
-    )
-    count = held.sum(axis=1)
-    is_bisector = np.repeat([0, 0, 1], len(notches))
-    order = np.lexsort((is_bisector, -count))
-    seen, planes = set(), []
-    for k in order:
-        key = (tuple(np.round(normals[k], 9)), round(float(offsets[k]), 9))
-        if key not in seen:
-            seen.add(key)
-            planes.append((normals[k], offsets[k]))
-    return planes
-
-
-def _hull_distance(solid: m3d.Manifold, tm: trimesh.Trimesh) -> float:
-    """Largest distance [m] from sampled points of the hull's surface to the solid `tm` (sampled:
-    vertices, edge midpoints, face centres and HULL_SAMPLES random points, seed 0)."""
-    hull_mesh = manifold_trimesh(m3d.Manifold.batch_hull([solid]))
-    if len(hull_mesh.faces) == 0:
-        return 0.0
-    random_points, _ = trimesh.sample.sample_surface(hull_mesh, HULL_SAMPLES, seed=0)
-    samples = np.vstack([hull_mesh.vertices, hull_mesh.triangles_center, hull_mesh.vertices[hull_mesh.edges_unique].mean(axis=1), random_points])
-    _, distance, _ = trimesh.proximity.closest_point(tm, samples)
-    return float(np.max(distance))
-
-
-def _hull_excess(solid: m3d.Manifold) -> float:
-    return m3d.Manifold.batch_hull([solid]).volume() - solid.volume()
-
-
-def merge_convex(vertices: list, volumes: list) -> list:
-    """Greedily merge pairs of touching convex pieces whose union is convex (hull adds ~0)."""
-    pieces = [(np.asarray(v, float), float(vol)) for v, vol in zip(vertices, volumes)]
-    changed = True
-    while changed and len(pieces) > 1:
-        changed = False
-        low = np.array([v.min(axis=0) for v, _ in pieces]) - 1e-6
-        high = np.array([v.max(axis=0) for v, _ in pieces]) + 1e-6
-        alive = np.ones(len(pieces), dtype=bool)
-        merged = []
-        for a in np.argsort([-vol for _, vol in pieces]):
-            if not alive[a]:
-                continue
-            alive[a] = False
-            points, volume = pieces[a]
-            lo, hi = points.min(axis=0), points.max(axis=0)
-            for b in np.nonzero(alive & (low <= hi).all(axis=1) & (high >= lo).all(axis=1))[0]:
-                joined = hull(np.vstack([points, pieces[b][0]]))
-                union_volume = volume + pieces[b][1]
-                if joined.volume() - union_volume <= REFLEX_TOLERANCE * joined.surface_area():
-                    points, volume = manifold_arrays(joined)[0], union_volume
-                    lo, hi = points.min(axis=0), points.max(axis=0)
-                    alive[b] = False
-                    changed = True
-            merged.append((points, volume))
-        pieces = merged
-    return [v for v, _ in pieces]
 
 
 # --- the sets for each part (pure functions of arrays: they also run in worker processes) -------
@@ -518,41 +246,9 @@ def solids_union(task) -> tuple | None:
 
 def _arrays_or_none(solid: m3d.Manifold):
     if solid.status() != m3d.Error.NoError:
-        raise ExactMapError(f"union of the collision sets failed ({solid.status()})")
+        raise SolidError(f"union of the collision sets failed ({solid.status()})")
     return None if solid.is_empty() else manifold_arrays(solid)
 
-
-def union_solids(solids: list) -> m3d.Manifold:
-    """Union of solids as a balanced tree over a space-filling-curve (Morton) order of their centres.
-
-    Neighbours in space are joined first, so each boolean meets few faces; a flat batch union
-    of the bundled lab's pieces was about 3 times slower.
-    """
-    solids = [s for s in solids if s is not None and not s.is_empty()]
-    if not solids:
-        return m3d.Manifold()
-    if len(solids) > 2:
-        solids = [solids[k] for k in _morton_order(np.array([_centre(s) for s in solids]))]
-    while len(solids) > 1:
-        solids = [solids[k] + solids[k + 1] if k + 1 < len(solids) else solids[k] for k in range(0, len(solids), 2)]
-        for solid in solids:
-            solid.num_tri()  # evaluate now: a deep lazy tree is slower
-    return solids[0]
-
-
-def _morton_order(points: np.ndarray) -> np.ndarray:
-    low, high = points.min(axis=0), points.max(axis=0)
-    cells = np.floor((points - low) / np.maximum(high - low, 1e-12) * 1023).astype(np.int64)
-    code = np.zeros(len(points), dtype=np.int64)
-    for bit in range(10):
-        for axis in range(3):
-            code |= ((cells[:, axis] >> bit) & 1) << (3 * bit + axis)
-    return np.argsort(code, kind="stable")
-
-
-def _centre(solid: m3d.Manifold) -> np.ndarray:
-    box = np.asarray(solid.bounding_box(), float)
-    return (box[:3] + box[3:]) / 2
 
 
 def _run(function, tasks: list, workers: int) -> list:
@@ -654,7 +350,7 @@ def exact_collision_map(scene, tolerance: float = GROWTH_TOLERANCE, workers: int
             parts.append(to_manifold(*results[-1]))
         result = union_solids(parts) ^ box
     if result.status() != m3d.Error.NoError:
-        raise ExactMapError(f"union of the collision sets failed ({result.status()})")
+        raise SolidError(f"union of the collision sets failed ({result.status()})")
     mesh = output_mesh(result)
     lap("final union")
     return ExactCollisionMap(
@@ -687,7 +383,7 @@ def output_mesh(solid: m3d.Manifold) -> trimesh.Trimesh:
         mesh.remove_unreferenced_vertices()
         if mesh.is_watertight and mesh.is_winding_consistent:
             return mesh
-    raise ExactMapError("the collision map does not stay closed at float32 precision")
+    raise SolidError("the collision map does not stay closed at float32 precision")
 
 
 def _part_union(job):

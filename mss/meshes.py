@@ -1,12 +1,20 @@
-"""Obstacle meshes read from STL, OBJ or PLY files, validated once and cached.
+"""Obstacle meshes read from STL, OBJ or PLY files, validated once, with their derived structures.
 
 A mesh obstacle must be a closed surface: collision tests decide "inside" by it, and a mesh with
 holes, NaN vertices or zero-area faces would give a wrong map silently. Meshes are returned in
 the obstacle's own frame, scaled, as `trimesh.Trimesh`; treat them as read-only (they are shared).
+
+A loaded mesh travels as a `MeshBody`: the mesh and its `MeshStructures`, the structures the
+checks derive from it (FCL surface, embree scenes, voxel grids, convex pieces), built on first
+use and kept with it. The file loader keeps the bodies of recently read files (keyed on path,
+scale, modification time and size), so every obstacle made from one file, at any pose, shares
+one body and builds each structure once.
 """
 
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import trimesh
@@ -17,8 +25,49 @@ MESH_SUFFIXES = (".stl", ".obj", ".ply")
 MIN_FACE_AREA = 1e-12  # m^2 (after scaling): smaller faces are degenerate
 
 
+class MeshStructures:
+    """Structures derived from one read-only body-frame mesh, each built once, on first use.
+
+    Each builder lives in the module that uses it and names its own key; pickling (to worker
+    processes) drops what was built, which may not pickle (embree, FCL) and is rebuilt there.
+    """
+
+    def __init__(self, mesh: trimesh.Trimesh):
+        self.mesh = mesh
+        self._built: dict = {}
+
+    def get(self, key, build: Callable):
+        """The structure `key`, built by `build()` if this mesh has none yet."""
+        if key not in self._built:
+            self._built[key] = build()
+        return self._built[key]
+
+    def forget(self, key) -> None:
+        """Drop structure `key` (benchmarks time a cold build)."""
+        self._built.pop(key, None)
+
+    def __getstate__(self):
+        return {"mesh": self.mesh, "_built": {}}
+
+
+@dataclass(frozen=True, eq=False)
+class MeshBody:
+    """A loaded, validated mesh (body frame, read-only) and the structures derived from it."""
+
+    mesh: trimesh.Trimesh
+    structures: MeshStructures = field(init=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "structures", MeshStructures(self.mesh))
+
+
 def load_mesh(path: Path, scale: float, file, key: str) -> trimesh.Trimesh:
     """The validated mesh at `path` (absolute) scaled by `scale`; errors name `file` and `key`."""
+    return load_mesh_body(path, scale, file, key).mesh
+
+
+def load_mesh_body(path: Path, scale: float, file, key: str) -> MeshBody:
+    """The `MeshBody` of `load_mesh`: the same body for the same unchanged file and scale."""
     path = Path(path)
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise SceneError(file, key, "is not an STL, OBJ or PLY file", "convert it")
@@ -51,4 +100,4 @@ def _load_cached(path: str, scale: float, _mtime_ns: int, _size: int, file: str,
         mesh.invert()  # inside-out winding: the shape is right, the normals point in
     mesh.vertices.flags.writeable = False
     mesh.faces.flags.writeable = False
-    return mesh
+    return MeshBody(mesh)

@@ -44,13 +44,7 @@ from typing import NamedTuple
 import fcl
 import numpy as np
 
-from .collision_reference import (
-    fcl_obstacle,
-    has_coupling_rod,
-    mesh_contains,
-    objects_collide,
-    quaternion_z_to,
-)
+from .collision import fcl_obstacle, has_coupling_rod, inside_surface, objects_collide, quaternion_z_to
 from .errors import InputFileError
 from .kinematics import cable_geometry
 from .tension import tension_margin
@@ -161,9 +155,7 @@ def check_path(scene, points) -> PathCheck:
     if not np.isfinite(points).all():
         raise ValueError("path points must be finite")
     obstacles = [(obstacle, fcl_obstacle(obstacle)) for obstacle in scene.obstacles]
-    inside = {
-        obstacle.name: mesh_contains(obstacle, points) for obstacle, _ in obstacles if obstacle.kind == "mesh"
-    }
+    inside = {obstacle.name: inside_surface(obstacle, points) for obstacle, _ in obstacles}
     length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
     for k in range(len(points) - 1):
         problems = move_problems(scene, obstacles, points[k], points[k + 1], k, inside)
@@ -178,7 +170,7 @@ def move_problems(scene, obstacles, start, end, move: int, inside: dict) -> list
     pulley_names = [p.name for p in mss.pulleys]
     problems = []
     for obstacle, obstacle_object in obstacles:
-        if obstacle.name in inside and (inside[obstacle.name][move] or inside[obstacle.name][move + 1]):
+        if inside[obstacle.name][move] or inside[obstacle.name][move + 1]:
             which = "start" if inside[obstacle.name][move] else "end"
             problems.append(MoveProblem(move, "inside", -1, obstacle.name, None, f"D at the move's {which} is inside obstacle '{obstacle.name}'"))
             continue

@@ -9,7 +9,7 @@ Mesh paths are held absolute once loaded, and written relative to the file on sa
 import os
 import warnings
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated
 
 import numpy as np
 import trimesh
@@ -20,6 +20,7 @@ from .errors import SceneError
 from .files import write_text_atomic
 from .geometry import pose_matrix
 from .meshes import load_mesh
+from .shapes import SHAPES, Shape, shape_kind, shape_of
 from .validation import FileModel, Real, read_yaml_mapping, validate
 
 Positive = Annotated[float, Field(strict=True, gt=0)]
@@ -130,12 +131,9 @@ class Sphere(FileModel):
     radius: Positive
 
 
-ObstacleKind = Literal["mesh", "box", "cylinder", "sphere"]
-_SHAPE_KEYS = ("mesh", "box", "cylinder", "sphere")
-
-
 class Obstacle(FileModel):
-    """A fixed body of the lab. Exactly one of mesh, box, cylinder, sphere gives its shape.
+    """A fixed body of the lab. Exactly one of mesh, box, cylinder, sphere gives its shape
+    (`mss.shapes`, which everything else asks).
 
     Primitives are centred on the pose origin; a cylinder's axis is its local z.
     """
@@ -150,16 +148,22 @@ class Obstacle(FileModel):
 
     @model_validator(mode="after")
     def _one_shape(self):
-        given = [key for key in _SHAPE_KEYS if getattr(self, key) is not None]
+        given = [key for key in SHAPES if getattr(self, key) is not None]
         if len(given) != 1:
-            raise ValueError(f"give exactly one of {', '.join(_SHAPE_KEYS)} (got {', '.join(given) or 'none'})")
+            raise ValueError(f"give exactly one of {', '.join(SHAPES)} (got {', '.join(given) or 'none'})")
         if self.scale is not None and self.mesh is None:
             raise ValueError("scale applies to a mesh only")
         return self
 
     @property
-    def kind(self) -> ObstacleKind:
-        return next(key for key in _SHAPE_KEYS if getattr(self, key) is not None)
+    def kind(self) -> str:
+        """The file key of its shape: mesh, box, cylinder or sphere."""
+        return shape_kind(self)
+
+    @property
+    def shape(self) -> Shape:
+        """Its shape in the body frame (a mesh's loaded body shared by every copy at any pose)."""
+        return shape_of(self)
 
     @property
     def transform(self) -> np.ndarray:
@@ -168,13 +172,7 @@ class Obstacle(FileModel):
 
     def local_mesh(self) -> trimesh.Trimesh:
         """The surface in the body frame; primitives tessellated (for display and meshing only)."""
-        if self.kind == "mesh":
-            return load_mesh(self.mesh, self.scale or 1.0, self.mesh, "mesh")
-        if self.kind == "box":
-            return trimesh.creation.box(extents=self.box)
-        if self.kind == "cylinder":
-            return trimesh.creation.cylinder(radius=self.cylinder.radius, height=self.cylinder.length, sections=64)
-        return trimesh.creation.icosphere(subdivisions=3, radius=self.sphere.radius)
+        return self.shape.local_mesh()
 
     def world_mesh(self) -> trimesh.Trimesh:
         """The surface in the lab frame."""
@@ -241,7 +239,7 @@ def load_scene(path) -> Scene:
             obstacle["mesh"] = _resolve_mesh_path(path, obstacle["mesh"], f"obstacles[{index}].mesh")
     scene = validate(Scene, raw, path, SceneError)
     for index, obstacle in enumerate(scene.obstacles):
-        if obstacle.kind == "mesh":
+        if obstacle.mesh is not None:
             key = f"obstacles[{index}] ({obstacle.name}).mesh '{written_meshes[index]}'"
             load_mesh(obstacle.mesh, obstacle.scale or 1.0, path, key)
     _warn_if_unusual(scene, path)

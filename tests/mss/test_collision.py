@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from mss.collision import collisions, collisions_reference, obstacle_collisions
-from mss.collision_reference import combine_obstacle_parts
+from mss.collision import combine_obstacle_parts
 from mss.scene import MSS, Obstacle, Pose, Pulley, Scene, Workspace
 
 CABLE_D, PLATFORM_D = 0.02, 0.05
@@ -282,7 +282,7 @@ def test_collisions_combine_obstacle_collisions_and_a_move_changes_one_column(me
 def test_shell_prism_holds_triangle_grown_by_radius_and_stays_within_sqrt3_radius(seed, radius):
     from scipy.spatial import ConvexHull
 
-    from mss.collision import shell_prisms
+    from mss.collision.mesh_structures import shell_prisms
 
     rng = np.random.default_rng(seed)
     triangle = rng.uniform(-1.0, 1.0, size=(1, 3, 3)) * rng.uniform(0.01, 1.0, size=3)[None, :, None]
@@ -301,7 +301,7 @@ def test_shell_prism_holds_triangle_grown_by_radius_and_stays_within_sqrt3_radiu
 
 @pytest.mark.parametrize("name", ["ico", "union"])
 def test_near_mask_holds_every_point_within_its_distance(name, mesh_files):
-    from mss.collision import near_grid
+    from mss.collision.mesh_structures import near_grid
     from mss.meshes import load_mesh
 
     mesh = load_mesh(mesh_files[name], 1.3, mesh_files[name], "mesh")

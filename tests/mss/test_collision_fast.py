@@ -10,10 +10,12 @@ import trimesh
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import mss.collision as fast
-from mss.collision import collisions, collisions_reference, combine_columns, point_blocks
-from mss.collision_reference import combine_obstacle_parts, mesh_contains_body
-from mss.meshes import load_mesh
+from mss.collision import collisions, collisions_reference, combine_columns, combine_obstacle_parts
+from mss.collision.checker import ObstacleChecker
+from mss.collision.culling import point_blocks
+from mss.collision.mesh_structures import SIDE_INSIDE, SIDE_NEAR, shell_prisms, side
+from mss.meshes import load_mesh_body
+from mss.shapes import Box, MeshShape
 from mss.scene import MSS, Obstacle, Pose, Pulley, Scene, Workspace
 
 
@@ -56,7 +58,7 @@ def no_fcl(monkeypatch):
     def refuse(self, part, rows):
         raise AssertionError(f"FCL asked about {len(rows)} points for part {part.index}")
 
-    monkeypatch.setattr(fast._Checker, "fcl_decide", refuse)
+    monkeypatch.setattr(ObstacleChecker, "fcl_decide", refuse)
 
 
 # --- culling blocks --------------------------------------------------------------------------
@@ -114,7 +116,7 @@ def test_segment_box_distance_is_the_minimum_over_the_segment(seed):
     axis = rng.normal(size=(3, 300)) * rng.uniform(0.0, 3.0, size=300)
     axis[:, :10] = 0.0  # points
     axis[:, 10:20] = np.array([[1.0], [0.0], [0.0]]) * rng.uniform(0.1, 2.0, size=10)  # along a face
-    distance = fast._segment_box_distance(start, axis, half)
+    distance = Box(2 * half).segment_distance(start, axis)
     s = np.linspace(0.0, 1.0, 2001)
     sampled = start[:, None, :] + s[None, :, None] * axis[:, None, :]
     outside = np.maximum(np.abs(sampled) - half[:, None, None], 0.0)
@@ -128,17 +130,17 @@ def test_segment_box_distance_is_the_minimum_over_the_segment(seed):
 
 
 def test_sides_agree_with_contains_away_from_the_surface(union_file):
-    mesh = load_mesh(union_file, 1.3, union_file, "mesh")
-    cache = {}
+    shape = MeshShape(load_mesh_body(union_file, 1.3, union_file, "mesh"))
+    mesh = shape.mesh
     points = np.random.default_rng(4).uniform(mesh.bounds[0] - 0.2, mesh.bounds[1] + 0.2, size=(4000, 3))
-    side = fast._side(mesh, cache, 0.03, points.T)
+    sides = side(shape, 0.03, points.T)
     _, distance, _ = trimesh.proximity.closest_point(mesh, points)
-    inside = mesh_contains_body(mesh, points)
-    far = side != fast.SIDE_NEAR
-    assert (distance[side == fast.SIDE_NEAR] < 0.2).all()
-    assert far.sum() > 2000 and (side[far] == fast.SIDE_INSIDE).sum() > 100
-    np.testing.assert_array_equal(side[far] == fast.SIDE_INSIDE, inside[far])
-    assert (side[distance <= 0.03] == fast.SIDE_NEAR).all()
+    inside = shape.contains(points)
+    far = sides != SIDE_NEAR
+    assert (distance[sides == SIDE_NEAR] < 0.2).all()
+    assert far.sum() > 2000 and (sides[far] == SIDE_INSIDE).sum() > 100
+    np.testing.assert_array_equal(sides[far] == SIDE_INSIDE, inside[far])
+    assert (sides[distance <= 0.03] == SIDE_NEAR).all()
 
 
 # --- cases the rays settle without FCL ---------------------------------------------------------
@@ -162,8 +164,8 @@ def test_cables_cutting_into_a_mesh_edge_need_no_fcl(cube_file, monkeypatch):
     r = 0.01
     cube = Obstacle(name="cube", mesh=cube_file, pose=Pose(xyz=(0.0, 0.0, 1.5)))
     asked = []
-    original = fast._Checker.fcl_decide
-    monkeypatch.setattr(fast._Checker, "fcl_decide", lambda self, part, rows: asked.append(len(rows)) or original(self, part, rows))
+    original = ObstacleChecker.fcl_decide
+    monkeypatch.setattr(ObstacleChecker, "fcl_decide", lambda self, part, rows: asked.append(len(rows)) or original(self, part, rows))
     for depth in (0.05, 0.35, 0.6):
         offset = 0.5 + r * (1 - depth) / math.sqrt(2.0)
         pulleys = [(offset, offset, 3.0), (-3.0, -3.0, 3.0), (-3.0, 3.0, 3.0)]
@@ -197,7 +199,7 @@ def test_chamfered_prism_is_convex_holds_the_grown_triangle_and_stays_within_1_4
     triangle = rng.uniform(-1.0, 1.0, size=(1, 3, 3)) * rng.uniform(0.01, 1.0, size=3)[None, :, None]
     if np.linalg.norm(np.cross(triangle[0, 1] - triangle[0, 0], triangle[0, 2] - triangle[0, 0])) < 1e-4:
         return
-    prism = fast.shell_prisms(triangle, radius)
+    prism = shell_prisms(triangle, radius)
     hull = ConvexHull(prism.vertices)
     assert len(hull.vertices) == 24  # every vertex extreme: the soup is the convex hull
     centres = prism.vertices[prism.faces].mean(axis=1)

@@ -9,9 +9,10 @@ import pytest
 import trimesh
 
 from layout_opt.cli import main
-from mss.collision import collisions
-from mss.collision_reference import collisions_reference
-from mss.exact_map import GROWTH_TOLERANCE, convex_pieces, exact_collision_map, hull, to_manifold
+from mss.collision import collisions, collisions_reference
+from mss.convex_decomposition import convex_pieces
+from mss.exact_map import exact_collision_map
+from mss.solids import GROWTH_TOLERANCE, hull, to_manifold
 from mss.grid import workspace_grid
 from mss.scene import MSS, Cylinder, Obstacle, Pose, Pulley, Scene, Sphere, Workspace, save_scene
 

@@ -6,7 +6,7 @@ import pytest
 import trimesh
 
 from layout_opt.cli import main
-from mss.collision_reference import collisions_reference
+from mss.collision import collisions_reference
 from mss.errors import MssError
 from mss.evaluate import check_points
 from mss.kinematics import cable_geometry
