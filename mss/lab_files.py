@@ -36,15 +36,15 @@ def _numbers(values) -> str:
 
 
 def _primitive_urdf(obstacle: Obstacle, mesh_base: Path) -> str:
-    if obstacle.kind == "box":
-        return f'<box size="{_numbers(obstacle.box)}"/>'
-    if obstacle.kind == "cylinder":
-        return f'<cylinder radius="{float(obstacle.cylinder.radius)!r}" length="{float(obstacle.cylinder.length)!r}"/>'
-    if obstacle.kind == "sphere":
-        return f'<sphere radius="{float(obstacle.sphere.radius)!r}"/>'
-    filename = Path(os.path.relpath(Path(obstacle.mesh).resolve(), mesh_base.resolve())).as_posix()
-    scale = float(obstacle.scale or 1.0)
-    return f'<mesh filename={quoteattr(filename)} scale="{_numbers((scale, scale, scale))}"/>'
+    """The obstacle's geometry element, as its shape names it (a mesh file relative to `mesh_base`)."""
+    tag, attributes = obstacle.shape.file_geometry()
+    written = []
+    for key, value in attributes.items():
+        if key == "filename":
+            written.append(f"filename={quoteattr(Path(os.path.relpath(Path(value).resolve(), mesh_base.resolve())).as_posix())}")
+        else:
+            written.append(f'{key}="{_numbers(np.atleast_1d(value))}"')
+    return f"<{tag} {' '.join(written)}/>"
 
 
 def lab_urdf(scene: Scene, map_files: dict[str, str], base) -> str:
@@ -116,14 +116,12 @@ def planning_scene_text(scene: Scene, map_meshes: dict[str, trimesh.Trimesh]) ->
     """The MoveIt `.scene` text of the obstacles of `scene` and the (non-empty) `map_meshes`."""
     lines = [scene.name]
     for obstacle in scene.obstacles:
-        if obstacle.kind == "box":
-            shape = _shape_lines("box", obstacle.box, None, OBSTACLE_COLOUR)
-        elif obstacle.kind == "cylinder":
-            shape = _shape_lines("cylinder", (obstacle.cylinder.radius, obstacle.cylinder.length), None, OBSTACLE_COLOUR)
-        elif obstacle.kind == "sphere":
-            shape = _shape_lines("sphere", (obstacle.sphere.radius,), None, OBSTACLE_COLOUR)
+        tag, attributes = obstacle.shape.file_geometry()
+        if "filename" in attributes:  # MoveIt holds the mesh inline
+            shape = _shape_lines(tag, (), obstacle.local_mesh(), OBSTACLE_COLOUR)
         else:
-            shape = _shape_lines("mesh", (), obstacle.local_mesh(), OBSTACLE_COLOUR)
+            sizes = np.concatenate([np.atleast_1d(value) for value in attributes.values()])
+            shape = _shape_lines(tag, sizes, None, OBSTACLE_COLOUR)
         lines += _object_lines(obstacle.name, obstacle.transform, shape)
     for name, mesh in map_meshes.items():
         lines += _object_lines(name, np.eye(4), _shape_lines("mesh", (), mesh, MAP_COLOUR))

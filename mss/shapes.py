@@ -9,6 +9,8 @@ path's signed distances and rows (N, 3) elsewhere. Each shape gives
 - `inside_surface(points)`: points that FCL's model does not report although they are in the
   solid (inside a surface-only mesh; never for a solid primitive);
 - `convex_pieces(tolerance)`: convex body-frame pieces whose union contains it (the exact map);
+- `file_geometry()`: how robot-tool files (URDF, MoveIt scenes) name it: a tag (box, cylinder,
+  sphere, mesh) and its sizes [m] in those formats' order, or a mesh's file and scale;
 - for a `Primitive`, the fast path's analytic description: a convex `signed_distance`, the half
   extents of a box inside it (`inscribed_half`, or None), and optionally a closed form for the
   distance to a segment (`segment_distance`) or for the closest point along one
@@ -21,6 +23,7 @@ Adding a primitive: a `Primitive` subclass here with its entry in `SHAPES`, and 
 """
 
 import math
+from pathlib import Path
 from typing import ClassVar, NamedTuple
 
 import fcl
@@ -63,6 +66,10 @@ class Shape:
         raise NotImplementedError
 
     def convex_pieces(self, tolerance: float) -> ShapePieces:
+        raise NotImplementedError
+
+    def file_geometry(self) -> tuple[str, dict]:
+        """(tag, attributes) as URDF writes it; a primitive's attribute values are sizes [m]."""
         raise NotImplementedError
 
 
@@ -128,6 +135,9 @@ class Box(Primitive):
         edges = np.sqrt(dot_columns(gap, gap)).min(axis=0)
         return np.where(s0 <= s1, 0.0, np.minimum(np.maximum(ends, 0.0), edges))
 
+    def file_geometry(self):
+        return "box", {"size": self.extents}
+
     def convex_pieces(self, tolerance):
         corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float) * self.half
         return ShapePieces([corners], [])
@@ -174,6 +184,9 @@ class Cylinder(Primitive):
         outside = np.hypot(np.maximum(radial, 0.0), np.maximum(axial, 0.0))
         return outside + np.minimum(np.maximum(radial, axial), 0.0)
 
+    def file_geometry(self):
+        return "cylinder", {"radius": self.radius, "length": self.length}
+
     def convex_pieces(self, tolerance):
         from .solids import containing_polygon
 
@@ -205,6 +218,9 @@ class Sphere(Primitive):
         """The centre projected on each segment, as s in [0, 1]."""
         return np.clip(-dot_columns(start, axis) / np.maximum(length**2, 1e-300), 0.0, 1.0)
 
+    def file_geometry(self):
+        return "sphere", {"radius": self.radius}
+
     def convex_pieces(self, tolerance):
         return ShapePieces([], [], 0.0, self.radius)
 
@@ -214,7 +230,8 @@ class MeshShape(Shape):
 
     key = "mesh"
 
-    def __init__(self, body: MeshBody):
+    def __init__(self, body: MeshBody, source: Path, scale: float = 1.0):
+        self.source, self.scale = Path(source), float(scale)
         self.body = body
         self.mesh = body.mesh
         self.structures = body.structures
@@ -224,6 +241,9 @@ class MeshShape(Shape):
 
     def local_mesh(self):
         return self.mesh
+
+    def file_geometry(self):
+        return "mesh", {"filename": self.source, "scale": (self.scale,) * 3}
 
     def fcl_geometry(self):
         """The FCL surface model (BVH), built once per mesh."""
@@ -264,7 +284,7 @@ class MeshShape(Shape):
 
 
 SHAPES = {  # file key -> the shape of an obstacle that gives it (scene order of the keys)
-    "mesh": lambda obstacle: MeshShape(load_mesh_body(obstacle.mesh, obstacle.scale or 1.0, obstacle.mesh, "mesh")),
+    "mesh": lambda obstacle: MeshShape(load_mesh_body(obstacle.mesh, obstacle.scale or 1.0, obstacle.mesh, "mesh"), obstacle.mesh, obstacle.scale or 1.0),
     "box": lambda obstacle: Box(obstacle.box),
     "cylinder": lambda obstacle: Cylinder(obstacle.cylinder.radius, obstacle.cylinder.length),
     "sphere": lambda obstacle: Sphere(obstacle.sphere.radius),

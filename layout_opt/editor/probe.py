@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mss.collision_reference import collision_parts
+from mss.collision import collision_parts
 from mss.evaluate import check_points
 from mss.kinematics import ON_PULLEY_TOLERANCE, cables as cable_vectors
 from mss.scene import Scene
