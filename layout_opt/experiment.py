@@ -6,13 +6,14 @@ before anything is written.
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, PrivateAttr, model_validator
 
 from mss.errors import InputFileError, SceneError
 from mss.scene import Scene, load_scene
 from mss.validation import FileModel, Real, read_yaml_mapping, validate
 
 from .design_space import DesignSpace
+from .required_paths import PathRequirement, RequiredPath, load_required_paths
 
 Bound = Real | tuple[Real, Real]  # a range [low, high], or a bare number that fixes the axis
 
@@ -89,11 +90,13 @@ class Constraints(FileModel):
     clearance: Annotated[float, Field(strict=True, ge=0)] | None = None
     keep_out: list[Box3] = []
     required_feasible: list[tuple[Real, Real, Real] | AttachedPoint] = []
+    required_paths: list[Path | RequiredPath] = []  # check-path CSV files, relative to the experiment file
 
 
 class Objective(FileModel):
     kind: Literal["feasible_volume"] = "feasible_volume"
     region: Box3 | None = None
+    trade_off: Literal["relocation"] | None = None  # also minimise the relocation effort: a Pareto front
 
 
 class Optimiser(FileModel):
@@ -109,6 +112,12 @@ class Experiment(FileModel):
     constraints: Constraints = Constraints()
     objective: Objective = Objective()
     optimiser: Optimiser = Optimiser()
+    _paths: tuple[PathRequirement, ...] = PrivateAttr(default=())
+
+    @property
+    def paths(self) -> tuple[PathRequirement, ...]:
+        """The required paths as loaded (D positions), in `constraints.required_paths` order."""
+        return self._paths
 
 
 def load_experiment(path) -> tuple[Experiment, Scene]:
@@ -123,6 +132,7 @@ def load_experiment(path) -> tuple[Experiment, Scene]:
         raise ExperimentError(path, "scene", str(error)) from None
     experiment = experiment.model_copy(update={"scene": scene_path})
     check_against_scene(path, experiment, scene)
+    experiment._paths = load_required_paths(path, experiment.constraints.required_paths, scene, ExperimentError)
     if not DesignSpace.from_experiment(experiment, scene).axes:
         raise ExperimentError(path, "search", "no axis moves", "give at least one range [low, high] with low < high")
     return experiment, scene

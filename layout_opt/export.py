@@ -134,7 +134,7 @@ def choose_candidate(view: RunView, candidate_id: int | None) -> Candidate:
         )
     if status != "ok":
         what = status.split(":", 1)[1]
-        reason = "its required_feasible points are not feasible" if what == "required_feasible" else f"it breaks the {what} constraint"
+        reason = "its required_feasible points are not feasible" if what == "required_feasible" else candidate.detail or f"it breaks the {what} constraint"
         extra = " (for the lab as it is, run `mss-layout evaluate` on the scene)" if candidate.id == 0 else ""
         raise UsageError(f"--candidate {candidate_id}: evaluated but not a solution ({status}: {reason}); export a candidate with status ok ({hint}){extra}")
     return candidate

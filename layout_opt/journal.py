@@ -32,10 +32,12 @@ class Candidate:
     id: int
     generation: int
     values: list[float]  # design vector, axis order of the design space
-    status: str = "pending"  # pending, ok, rejected:<constraint>, infeasible:required_feasible
+    status: str = "pending"  # pending, ok, rejected:<constraint>, infeasible:<condition>
     violation: float = 0.0
     volumes: dict = field(default_factory=dict)  # VOLUME_KEYS -> m^3
     duration_s: float | None = None
+    relocation_m: float | None = None  # relocation effort against the baseline (`relocation`), known when proposed
+    detail: str = ""  # why it is infeasible, in words (e.g. the required path's file and move)
 
     @property
     def finished(self) -> bool:
@@ -107,6 +109,8 @@ class Journal:
             violation=attrs.get("violation", 0.0) if finished else 0.0,
             volumes={k: attrs[k] for k in VOLUME_KEYS if k in attrs} if finished else {},
             duration_s=attrs.get("duration_s") if finished else None,
+            relocation_m=attrs.get("relocation_m"),
+            detail=attrs.get("detail", "") if finished else "",
         )
 
     def propose(self, candidate: Candidate) -> None:
@@ -118,6 +122,8 @@ class Journal:
         params = dict(zip(self.axis_names, values))
         distributions = {name: FloatDistribution(v - 1.0, v + 1.0) for name, v in params.items()}
         attrs = {"generation": candidate.generation}
+        if candidate.relocation_m is not None:
+            attrs["relocation_m"] = float(candidate.relocation_m)
         state = TrialState.WAITING
         if candidate.finished:
             attrs |= self._result_attrs(candidate)
@@ -148,6 +154,8 @@ class Journal:
         attrs |= {k: float(v) for k, v in candidate.volumes.items()}
         if candidate.duration_s is not None:
             attrs["duration_s"] = float(candidate.duration_s)
+        if candidate.detail:
+            attrs["detail"] = candidate.detail
         return attrs
 
 

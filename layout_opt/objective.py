@@ -1,8 +1,9 @@
-"""The objective of a layout: the feasible volume [m^3], once its required points are feasible.
+"""The objective of a layout: the feasible volume [m^3], once its required points and paths are feasible.
 
 `assess` is what a worker runs for one candidate: the experiment's `required_feasible` points
-first (a handful of points, so a layout that fails them costs little), then the whole grid by
-the fast path, through an `mss.evaluate.Evaluator` that reuses what did not change.
+first (a handful of points, so a layout that fails them costs little), then its `required_paths`
+(each checked continuously, every candidate: the journal's status of each is proven), then the
+whole grid by the fast path, through an `mss.evaluate.Evaluator` that reuses what did not change.
 """
 
 import time
@@ -15,13 +16,15 @@ from mss.geometry import transform_points
 from mss.scene import Scene
 
 from .experiment import AttachedPoint
+from .required_paths import path_verdict
 
 
 class Assessment(NamedTuple):
-    status: str  # "ok" or "infeasible:required_feasible"
-    violation: float  # required points that are not feasible
+    status: str  # "ok", "infeasible:required_feasible" or "infeasible:required_path"
+    violation: float  # required points that are not feasible, or see `required_paths.PathVerdict`
     volumes: dict  # feasible_m3, collision_infeasible_m3, force_infeasible_m3 (ok only)
     duration_s: float
+    detail: str = ""  # what failed, in words (the path file and move)
 
 
 def required_points(layout: Scene, required) -> np.ndarray:
@@ -59,5 +62,9 @@ def assess(layout: Scene, experiment, evaluator: Evaluator) -> Assessment:
         failing = int((~check_points(layout, points).feasible).sum())
         if failing:
             return Assessment("infeasible:required_feasible", float(failing), {}, time.perf_counter() - start)
+    for requirement in experiment.paths:
+        verdict = path_verdict(layout, requirement)
+        if verdict is not None:
+            return Assessment("infeasible:required_path", verdict.violation, {}, time.perf_counter() - start, verdict.detail)
     maps = evaluator.evaluate(layout)
     return Assessment("ok", 0.0, objective_volumes(maps, experiment.objective.region), time.perf_counter() - start)

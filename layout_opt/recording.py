@@ -19,6 +19,7 @@ z up. Entity tree:
     volumes/<key>              Scalars [m^3]: feasible_m3, best_m3, collision_infeasible_m3,
                                force_infeasible_m3
     parameters/<axis>          Scalars: each design parameter (m or rad), `<name>.<axis>`
+    relocation/relocation_m    Scalars [m]: the relocation effort against the baseline
     candidate                  TextDocument (markdown): parameters and constraint status
     legend                     TextDocument: what the colours mean                     static
 
@@ -191,6 +192,7 @@ class Recorder:
         plots = [rrb.TimeSeriesView(origin="volumes", name="volumes [m^3]")]
         if self.space is not None:
             plots.append(rrb.TimeSeriesView(origin="parameters", name="parameters [m, rad]"))
+            plots.append(rrb.TimeSeriesView(origin="relocation", name="relocation effort [m]"))
         return rrb.Blueprint(
             rrb.Horizontal(rrb.Spatial3DView(origin="lab", name="lab"), rrb.Vertical(*plots, texts), column_shares=[3, 2]),
             rrb.TimePanel(timeline=TIMELINE),
@@ -252,20 +254,25 @@ class Recorder:
         if candidate.evaluated:
             layout = self.space.layout(candidate.values, baseline=candidate.id == 0)
         self.record(candidate.id, candidate.values, candidate.status, layout, generation=candidate.generation,
-                    violation=candidate.violation, has_volumes="feasible_m3" in candidate.volumes)
+                    violation=candidate.violation, has_volumes="feasible_m3" in candidate.volumes,
+                    relocation=candidate.relocation_m, detail=candidate.detail)
 
     def record(self, candidate_id: int, values, status: str, layout: Scene | None, maps: FeasibilityMaps | None = None,
-               generation: int | None = None, violation: float = 0.0, has_volumes: bool = True) -> dict | None:
+               generation: int | None = None, violation: float = 0.0, has_volumes: bool = True,
+               relocation: float | None = None, detail: str = "") -> dict | None:
         """Log candidate `candidate_id`. `layout` None: not evaluated (rejected). Returns its volumes [m^3].
 
         `maps`: its feasibility maps if already computed (else evaluated here). `has_volumes`:
         the objective gave it a volume (false for a candidate whose required points fail).
+        `relocation`: its relocation effort [m]; `detail`: why it is infeasible, in words.
         """
         rec = self.rec
         rec.set_time(TIMELINE, sequence=int(candidate_id))
         names = self.space.names if self.space is not None else []
         for name, value in zip(names, values):
             rec.log(f"parameters/{name}", rr.Scalars(float(value)))
+        if relocation is not None:
+            rec.log("relocation/relocation_m", rr.Scalars(float(relocation)))
         volumes = None
         if layout is not None:
             maps = maps if maps is not None else self.evaluator.evaluate(layout)
@@ -275,7 +282,7 @@ class Recorder:
                     rec.log(f"volumes/{key}", rr.Scalars(value))
             else:
                 volumes = None
-        text = self._text(candidate_id, generation, names, values, status, violation, volumes, layout is not None)
+        text = self._text(candidate_id, generation, names, values, status, violation, volumes, layout is not None, relocation, detail)
         rec.log("candidate", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN))
         self._log_best(int(candidate_id), volumes["feasible_m3"] if volumes is not None and status == "ok" else None)
         self._recorded.add(int(candidate_id))
@@ -359,7 +366,7 @@ class Recorder:
             required, radii=0.08, colors=[FEASIBLE_COLOUR if f else OVERLOAD_COLOUR for f in ok],
             labels=["required: feasible" if f else "required: NOT feasible" for f in ok]))
 
-    def _text(self, candidate_id, generation, names, values, status, violation, volumes, evaluated) -> str:
+    def _text(self, candidate_id, generation, names, values, status, violation, volumes, evaluated, relocation=None, detail="") -> str:
         title = f"## Candidate {candidate_id}" + (f" (generation {generation})" if generation is not None else "") + f": {status}"
         lines = [title, ""]
         if status.startswith("rejected:"):
@@ -367,8 +374,11 @@ class Recorder:
                          "The 3D view still shows the last evaluated candidate.")
         elif status.startswith("infeasible:"):
             what = status.split(":", 1)[1]
-            detail = f"{violation:.0f} required point(s) not feasible" if what == "required_feasible" else f"breaks `{what}` by {violation:.3f} m"
+            if not detail:
+                detail = f"{violation:.0f} required point(s) not feasible" if what == "required_feasible" else f"breaks `{what}` by {violation:.3f} m"
             lines.append(f"Evaluated, but does not count as a solution: {detail}.")
+        if relocation is not None:
+            lines += ["", f"Relocation effort against the baseline: {relocation:.3f} m."]
         if names:
             lines += ["", "| parameter | value | bounds |", "| --- | --- | --- |"]
             for axis, value in zip(self.space.axes, values):

@@ -23,6 +23,7 @@ from .claims import Claims
 from .journal import STUDY_NAME, Candidate, Journal, default_storage
 from .optimisers import Told, make_optimiser
 from .optimisers.base import Optimiser
+from .relocation import RelocationEffort
 
 PROPOSAL_CAP = 10  # a run stops after this many times `budget` proposals at most
 WAIT_S = 0.2  # s between looks at a journal another driver is writing
@@ -42,6 +43,8 @@ def run_meta(experiment, settings: RunSettings, space: DesignSpace, optimiser: O
     """What a resumed run must share with the journal: everything that shapes the proposals."""
     shaping = experiment.model_dump(mode="json", exclude={"optimiser"})
     shaping["scene_sha256"] = hashlib.sha256(Path(experiment.scene).read_bytes()).hexdigest()
+    if experiment.paths:  # their rows, as read: a changed path file is another run
+        shaping["required_paths_sha256"] = [hashlib.sha256(p.points.tobytes()).hexdigest() for p in experiment.paths]
     return {
         "experiment_sha256": hashlib.sha256(json.dumps(shaping, sort_keys=True).encode()).hexdigest(),
         "axes": space.names,
@@ -53,7 +56,7 @@ def run_meta(experiment, settings: RunSettings, space: DesignSpace, optimiser: O
 
 def told(candidates: list[Candidate]) -> list[Told]:
     return [
-        Told(c.id, c.generation, np.array(c.values), c.status, c.volumes.get("feasible_m3"), c.violation)
+        Told(c.id, c.generation, np.array(c.values), c.status, c.volumes.get("feasible_m3"), c.violation, c.relocation_m)
         for c in candidates
         if c.finished
     ]
@@ -71,6 +74,7 @@ class Run:
     def __init__(self, experiment, scene, settings: RunSettings, on_finish=None):
         self.experiment, self.settings, self.journal = experiment, settings, None
         self.space = DesignSpace.from_experiment(experiment, scene)
+        self.relocation = RelocationEffort(scene, self.space.movable_obstacles)
         self.optimiser = make_optimiser(settings.method, self.space, settings.seed, settings.budget)
         self.on_finish = on_finish or (lambda candidate, best: None)
 
@@ -102,9 +106,10 @@ class Run:
                 if candidate.generation != generation or not np.allclose(candidate.values, values, rtol=0, atol=1e-12):
                     raise RunDirError(f"journal candidate {candidate_id} does not match this experiment's proposal; use a new RUN_DIR")
             else:
-                candidate = Candidate(candidate_id, generation, [float(v) for v in values])
+                candidate = Candidate(candidate_id, generation, [float(v) for v in values], relocation_m=0.0)
                 if generation > 0:
                     layout = self.space.layout(values)
+                    candidate.relocation_m = self.relocation(layout)
                     violation = first_violation(layout, self.space.movable_obstacles, self.experiment.constraints)
                     if violation is not None:
                         candidate.status, candidate.violation = f"rejected:{violation.constraint}", violation.amount
@@ -139,6 +144,7 @@ class Run:
                         candidate = mine[candidate_id]
                         candidate.status, candidate.violation = self._status(candidate, assessment)
                         candidate.volumes, candidate.duration_s = assessment.volumes, assessment.duration_s
+                        candidate.detail = assessment.detail
                         if self.journal.finish(candidate):
                             best = best_candidate([c for c in (best, candidate) if c is not None])
                             self.on_finish(candidate, best)

@@ -13,14 +13,15 @@ from .outputs import json_bytes, summary
 
 
 def write_candidates_csv(path: Path, candidates: list[Candidate], axis_names: list[str]) -> None:
-    """One row per candidate: id, status, each design axis, the volumes and the duration."""
+    """One row per candidate: id, status, each design axis, the volumes, the relocation effort, the duration and why it failed."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["id", "status", *axis_names, *VOLUME_KEYS, "duration_s"])
+    writer.writerow(["id", "status", *axis_names, *VOLUME_KEYS, "relocation_m", "duration_s", "detail"])
     for c in candidates:
         volumes = [repr(c.volumes[k]) if k in c.volumes else "" for k in VOLUME_KEYS]
         duration = f"{c.duration_s:.4f}" if c.duration_s is not None else ""
-        writer.writerow([c.id, c.status, *(repr(v) for v in c.values), *volumes, duration])
+        relocation = repr(c.relocation_m) if c.relocation_m is not None else ""
+        writer.writerow([c.id, c.status, *(repr(v) for v in c.values), *volumes, relocation, duration, c.detail])
     write_text_atomic(path, buffer.getvalue())
 
 

@@ -19,9 +19,10 @@ class Told(NamedTuple):
     id: int
     generation: int
     values: np.ndarray  # design vector, axis order of the design space
-    status: str  # "ok", "rejected:<constraint>" or "infeasible:required_feasible"
+    status: str  # "ok", "rejected:<constraint>" or "infeasible:<condition>"
     feasible_m3: float | None
     violation: float  # how far a constraint is broken (m, or points); 0 when met
+    relocation_m: float | None = None  # relocation effort against the baseline [m]
 
     @property
     def score(self) -> float:

@@ -84,7 +84,9 @@ def test_optimise_command_writes_best_and_csv(tmp_path, experiment_file):
     assert main(["optimise", str(experiment_file), "--out", str(run_dir), "--budget", "6"]) == 0
     rows = list(csv.DictReader((run_dir / "candidates.csv").open()))
     assert [r["id"] for r in rows] == [str(i) for i in range(len(rows))]
-    assert list(rows[0]) == ["id", "status", "block.x", "block.y", "feasible_m3", "collision_infeasible_m3", "force_infeasible_m3", "duration_s"]
+    assert list(rows[0]) == ["id", "status", "block.x", "block.y", "feasible_m3", "collision_infeasible_m3", "force_infeasible_m3", "relocation_m", "duration_s", "detail"]
+    for row in rows:  # a translation moves every corner alike: the effort is the distance moved
+        assert np.isclose(float(row["relocation_m"]), np.hypot(float(row["block.x"]) - 3.0, float(row["block.y"]) - 2.5), rtol=0, atol=1e-12)
     import json
 
     summary = json.loads((run_dir / "best" / "summary.json").read_text())
