@@ -46,7 +46,6 @@ def main() -> None:
     try:
         editor.session.wait_idle(120)  # the first evaluation builds the per-mesh structures
         fields = editor.panel.obstacle_fields[SATELLITE]
-        editor.session.latencies.clear()
         for k, (x, y, yaw) in enumerate(poses):  # one field per move, x, y, yaw in turn
             axis = ("x", "y", "yaw")[k % 3]
             fields[axis].value = {"x": x, "y": y, "yaw": math.degrees(yaw)}[axis]

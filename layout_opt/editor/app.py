@@ -49,7 +49,7 @@ class Editor:
             move_obstacle=self._typed_obstacle, move_pulley=self._typed_pulley, set_probe=self._set_probe, save=self.save,
         )
         self.server.scene.on_click()(self._clicked)
-        self.session.refresh()
+        self.session.refresh(change=False)
 
     @property
     def url(self) -> str:

@@ -40,7 +40,7 @@ FORCE_GROUPS = (("slack", SLACK_COLOUR), ("overload", OVERLOAD_COLOUR), ("no_dis
 GIZMO_SCALE = 0.6
 PULLEY_RADIUS = 0.08
 PROBE_RADIUS = 0.06
-CABLE_THICKNESS = 0.012
+CABLE_THICKNESS = 0.02
 CAMERA_OFFSET = np.array([-0.4, -0.75, 0.55])  # from the workspace centre, in workspace diagonals
 MAP_OPACITY = 0.35
 

@@ -8,7 +8,8 @@ dropped and the last one is always evaluated and shown. An evaluation is the reu
 is given (`layout_opt.constraints`, `layout_opt.objective`), and the probe (`mss.check_points`).
 
 Latency is measured server-side, from the edit to the end of the `show` callback (the page's
-scene and panel messages queued and flushed), for the state that was shown.
+scene and panel messages queued and flushed), for the state that was shown; the first drawing
+(which builds the per-mesh structures, about a second) is not an edit and does not count.
 """
 
 import statistics
@@ -157,10 +158,13 @@ class EditorSession:
             self._probe_point = np.asarray(point, float).reshape(3).copy()
         self.refresh()
 
-    def refresh(self) -> None:
-        """Evaluate the current state (coalesced with other pending requests)."""
+    def refresh(self, change: bool = True) -> None:
+        """Evaluate the current state (coalesced with other pending requests).
+
+        `change`: an edit, whose latency counts (the first drawing of the page is not one).
+        """
         with self._lock:
-            state = (self._scene, self._probe_point.copy())
+            state = (self._scene, self._probe_point.copy(), change)
         self._coalescer.submit(state)
 
     def wait_idle(self, timeout: float = 30.0) -> Update:
@@ -218,7 +222,7 @@ class EditorSession:
         return Status(name, float(failing), required, required_ok, outside)
 
     def _evaluate_and_show(self, state, requested_at: float) -> None:
-        scene, probe_point = state
+        scene, probe_point, change = state
         try:
             update = self.evaluate(scene, probe_point, requested_at)
             self.show(update)
@@ -226,7 +230,8 @@ class EditorSession:
             self.errors.append(error)
             return
         self.last = update
-        self.latencies.append(time.perf_counter() - requested_at)
+        if change:
+            self.latencies.append(time.perf_counter() - requested_at)
 
 
 def _centre(scene: Scene) -> np.ndarray:
