@@ -58,6 +58,8 @@ def status_markdown(update: Update) -> str:
         head = f"**{status.name}**: breaks the {status.name.split(':', 1)[1]} constraint by {status.violation:.3f} m"
     elif status.name == "infeasible:required_feasible":
         head = f"**{status.name}**: {int(status.violation)} of {len(status.required)} required points not feasible"
+    elif status.name == "infeasible:required_path":
+        head = f"**{status.name}**: {status.detail}"
     else:
         head = "**ok**: meets every constraint"
     lines = [head]

@@ -5,7 +5,8 @@ a lock, so edits compose; the evaluation runs in one worker thread on the newest
 (`Coalescer`): while a drag sends poses faster than they evaluate, the ones in between are
 dropped and the last one is always evaluated and shown. An evaluation is the reusing
 `mss.evaluate.Evaluator` over the grid, the journal's status of the layout when an experiment
-is given (`layout_opt.constraints`, `layout_opt.objective`), and the probe (`mss.check_points`).
+is given (`layout_opt.constraints`, `layout_opt.objective`, `layout_opt.required_paths`), and
+the probe (`mss.check_points`).
 
 Latency is measured server-side, from the edit to the end of the `show` callback (the page's
 scene and panel messages queued and flushed), for the state that was shown; the first drawing
@@ -26,6 +27,7 @@ from mss.scene import Scene
 from ..constraints import first_violation
 from ..design_space import DesignSpace
 from ..objective import objective_volumes, required_points
+from ..required_paths import path_verdict
 from .probe import Probe, explain_point
 
 LATENCY_WINDOW = 200  # updates the median is taken over
@@ -33,13 +35,15 @@ LATENCY_WINDOW = 200  # updates the median is taken over
 
 @dataclass(frozen=True)
 class Status:
-    """The layout as the journal would judge it: `ok`, `rejected:<constraint>` or `infeasible:required_feasible`."""
+    """The layout as the journal would judge it: `ok`, `rejected:<constraint>`, `infeasible:required_feasible`
+    or `infeasible:required_path`."""
 
     name: str
     violation: float  # m for a rejected layout, failing required points for an infeasible one
     required: np.ndarray  # (K, 3) the required_feasible points in this layout [m]
     required_ok: np.ndarray  # (K,) bool
     outside_bounds: tuple[str, ...]  # design axes (`<name>.<axis>`) outside the search bounds
+    detail: str = ""  # for a required path: its file and the move that fails
 
 
 @dataclass(frozen=True)
@@ -218,8 +222,13 @@ class EditorSession:
         if violation is not None:
             return Status(f"rejected:{violation.constraint}", violation.amount, required, required_ok, outside)
         failing = int((~required_ok).sum())
-        name = "infeasible:required_feasible" if failing else "ok"
-        return Status(name, float(failing), required, required_ok, outside)
+        if failing:
+            return Status("infeasible:required_feasible", float(failing), required, required_ok, outside)
+        for requirement in self.experiment.paths:  # in the order `objective.assess` checks them
+            verdict = path_verdict(scene, requirement)
+            if verdict is not None:
+                return Status("infeasible:required_path", verdict.violation, required, required_ok, outside, verdict.detail)
+        return Status("ok", 0.0, required, required_ok, outside)
 
     def _evaluate_and_show(self, state, requested_at: float) -> None:
         scene, probe_point, change = state

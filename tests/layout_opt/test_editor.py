@@ -23,7 +23,7 @@ from layout_opt.experiment import load_experiment
 from layout_opt.export import open_run
 from mss.evaluate import check_points, evaluate
 from mss.scene import load_scene
-from tests.layout_opt.conftest import MOVING_EXPERIMENT, write_experiment
+from tests.layout_opt.conftest import MOVING_EXPERIMENT, SMALL_EXPERIMENT, write_experiment
 from tests.helpers import write_scene
 
 # block: 1.0 x 0.8 x 1.6 m mesh; table: box. Constraints each layout below breaks one of.
@@ -134,6 +134,27 @@ def test_constraints_are_named_as_the_journal_names_them(editor, pose, status):
     assert f"**{status}**" in editor.panel.status.content
     if status == "infeasible:required_feasible":
         assert "required_feasible[1] at (1.60, 1.60, 1.20): NOT feasible" in editor.panel.status.content
+
+
+def test_a_broken_required_path_is_named_with_its_file_and_move_as_assess_names_it(tmp_path):
+    from layout_opt.objective import assess
+    from mss.evaluate import Evaluator
+
+    (tmp_path / "paths").mkdir()
+    (tmp_path / "paths" / "campaign.csv").write_text("x,y,z\n0,4,1.4\n1,4,1.4\n2,4,1.4\n")  # through the block at (1, 4)
+    data = copy.deepcopy(SMALL_EXPERIMENT)
+    data["constraints"]["required_paths"] = [{"file": "paths/campaign.csv", "point": "D"}]
+    experiment, scene = load_experiment(write_experiment(tmp_path, data))
+    editor = Editor(scene, experiment, port=0)
+    try:
+        assert editor.session.wait_idle().status.name == "ok"
+        update = set_obstacle(editor, "block", x=1.0, y=4.0)
+        journal = assess(update.scene, experiment, Evaluator())
+        assert update.status.name == journal.status == "infeasible:required_path"
+        assert update.status.detail == journal.detail and journal.detail.startswith("paths/campaign.csv: move ")
+        assert f"**infeasible:required_path**: {journal.detail}" in editor.panel.status.content
+    finally:
+        editor.close()
 
 
 def test_probe_names_the_cable_and_obstacle_or_the_tension_bound(editor):
