@@ -13,7 +13,8 @@ where a single bound is tight the two rules agree.)
 
 Two implementations share one signature and result: ``tension_margin_reference`` solves the LP
 per point with cvxpy/Clarabel, as the paper does; ``tension_margin`` is exact and vectorised
-(closed form for 3 and 4 cables, batched HiGHS LPs for the rest).
+(the LP's dual in closed form, a maximum over cable pairs, wherever A has rank 3; batched HiGHS
+LPs only for the rare rank-deficient or near-singular points).
 """
 
 from collections.abc import Callable
@@ -26,9 +27,9 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 
 # sqrt(sum of squared 3x3 minors of A) = s1*s2*s3, the volume spanned by unit cable directions.
-# Below 1e-9 the Cramer solution would lose more than ~1e-7 of its relative accuracy (rounding
-# ~eps/volume), so such points go to the LP. Unit columns make this an almost relative test:
-# s1 lies in [1, sqrt(m)].
+# Below 1e-9 the closed form's ratios would lose more than ~1e-6 of their relative accuracy
+# (rounding ~eps/s3 and s3 >= volume/m), so such points go to the LP. Unit columns make this an
+# almost relative test: s1 lies in [1, sqrt(m)].
 VOLUME_TOL = 1e-9
 # Singular values below RANK_RTOL * s1 count as zero on the LP path.
 RANK_RTOL = 1e-9
@@ -38,6 +39,14 @@ RANGE_RTOL = 1e-9
 # Clarabel's defaults (1e-8) let t err by ~2e-6 relative where two cables are nearly parallel
 # (a long optimal face); the oracle solves tighter.
 CLARABEL_TOLERANCES = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+# u_a . w and u_b . w vanish for w = u_a x u_b, but rounding leaves up to sqrt(3) eps each (unit
+# u; the rounding of w is at most eps per component). The closed form counts them as this bound
+# instead of computing them, so that each ratio stays a valid bound on the optimum even where
+# u_a, u_b are parallel up to rounding and w is noise.
+CROSS_ROUNDING = 8 * np.finfo(float).eps
+# Points per block of the closed form, whose (block,) arrays stay in cache: 4096 was the fastest
+# here of 1,024, 4,096 and 24,000 (one block for a whole grid) for 4 to 6 cables.
+POINTS_PER_BLOCK = 4096
 # Points per batched LP: HiGHS time grows faster than linearly with the block count; 512-point
 # LPs were fastest here (24,633 points with 5 cables: 1.9 s, against 7.6 s in one LP).
 LP_CHUNK = 512
@@ -60,7 +69,7 @@ def tension_margin(directions, tension_limits, suspension_force) -> TensionResul
         the margin of a range is the smaller of the margins at its two ends (it is concave in f_z).
     """
     u, f_min, f_max, forces = _checked(directions, tension_limits, suspension_force)
-    return _smaller_end([_fast_margin(u, f_min, f_max, f_z) for f_z in forces])
+    return _smaller_end(_fast_margins(u, f_min, f_max, forces))
 
 
 def tension_margin_reference(
@@ -144,95 +153,102 @@ def _smaller_end(results: list[TensionResult]) -> TensionResult:
     return low
 
 
-def _fast_margin(u: np.ndarray, f_min: float, f_max: float, f_z: float) -> TensionResult:
-    """Closed form where m <= 4 and rank 3; the batched LP for every other finite point."""
+def _fast_margins(u: np.ndarray, f_min: float, f_max: float, forces) -> list[TensionResult]:
+    """One result per force end: the dual closed form where rank 3, the batched LP elsewhere."""
     n_points, m = u.shape[:2]
-    result = _empty_result(n_points)
-    rest = np.arange(n_points)
-    if m <= 4:
-        with np.errstate(divide="ignore", invalid="ignore"):  # NaN or rank < 3: discarded
-            f_p, null, volume = _particular_and_null(u, f_z)
-            if m == 3:
-                slack = np.concatenate([f_p - f_min, f_max - f_p])
-                margin, line = slack.min(axis=0), slack.argmin(axis=0)
-            else:
-                margin, line = _null_line_margin(f_p, null, f_min, f_max)
-        closed = volume > VOLUME_TOL
-        if closed.all():  # the usual case: no LP, no masked copies
-            return _result(margin, line, m)
+    margins, lines = np.empty((len(forces), n_points)), np.empty((len(forces), n_points), int)
+    volume = np.empty(n_points)
+    for start in range(0, n_points, POINTS_PER_BLOCK):  # blocks small enough to stay in cache
+        block = slice(start, start + POINTS_PER_BLOCK)
+        margins[:, block], lines[:, block], volume[block] = _dual_margins(
+            u[block], f_min, f_max, forces)
+    closed = volume > VOLUME_TOL  # False where NaN
+    if closed.all():  # the usual case: no LP, no masked copies
+        return [_result(margin, line, m) for margin, line in zip(margins, lines)]
+    rest = np.flatnonzero(~closed & np.isfinite(u).all(axis=(1, 2)))
+    results = []
+    for margin, line, f_z in zip(margins, lines, forces):
+        result = _empty_result(n_points)
         _store(result, closed, margin[closed], line[closed], m)
-        rest = np.flatnonzero(~closed)
-    rest = rest[np.isfinite(u[rest]).all(axis=(1, 2))]
-    for start in range(0, len(rest), LP_CHUNK):
-        chunk = rest[start : start + LP_CHUNK]
-        margin, line = _batched_lp_margin(u[chunk], f_min, f_max, f_z)
-        _store(result, chunk, margin, line, m)
-    return result
+        for start in range(0, len(rest), LP_CHUNK):
+            chunk = rest[start : start + LP_CHUNK]
+            _store(result, chunk, *_batched_lp_margin(u[chunk], f_min, f_max, f_z), m)
+        results.append(result)
+    return results
 
 
-def _particular_and_null(u: np.ndarray, f_z: float):
-    """Minimum-norm solution of A f = (0, 0, f_z), null vector and volume, for m in (3, 4).
+def _dual_margins(u: np.ndarray, f_min: float, f_max: float, forces):
+    """Exact margins of a block of points where A has rank 3: the LP dual, in closed form.
 
-    Built from the 3x3 minors instead of a batched SVD (~15x slower): the minimum-norm solution
-    is the average of the basic (Cramer) solutions weighted by their squared minors, and
-    n_i = (-1)^i minor(A without column i) spans the null space when m = 4. Works cable-major:
-    returns f_p (m, N) in [N], n (m, N) (zero when m = 3) and sqrt(sum minors^2) = s1*s2*s3 (N,).
+    With f = mid + delta (mid, half: centre and half-width of [f_min, f_max]) the margin is
+    half - min ||delta||_inf subject to A delta = r, r = (0, 0, f_z) - mid * sum_i u_i. By LP
+    duality (the l1 norm is dual to the l_inf norm) that minimum is the maximum over w != 0 of
+    |w . r| / sum_i |u_i . w|, a ratio that is linear-fractional on each cone cut out by the
+    planes u_i . w = 0 and so peaks on a vertex of the dual polytope {sum_i |u_i . w| <= 1}: on
+    a ray where two planes meet, w = u_a x u_b. So the margin is half minus the largest ratio
+    over the m(m-1)/2 cable pairs, for any m >= 3, with no LP where A has rank 3.
+
+    Rounding: each ratio uses one explicit w and counts u_a . w, u_b . w (zero but for
+    rounding) as CROSS_ROUNDING, so every ratio is a valid bound (weak duality) even where
+    u_a, u_b are parallel up to rounding and w is noise; cables parallel within an angle e move
+    the vertices by O(e), so the answer errs by at most ~min(e, eps / e) relative.
+    Attribution: at the optimum delta_i = +-||delta||_inf sign(u_i . w) sign(w . r), and the LP
+    multiplier of cable i's bound is proportional to |u_i . w|.
+
+    u: (B, m, 3). Returns margins (F, B) [N] and limiting lines (F, B) as in `_store`, one row
+    per force end, and the volume s1*s2*s3 (B,) = sqrt(sum of the squared 3x3 minors of A).
     """
-    m = u.shape[1]
-    x, y, z = u.transpose(2, 1, 0)  # (m, N) strided views: a contiguous copy costs more
-    xy = {(a, b): x[a] * y[b] - y[a] * x[b] for a, b in combinations(range(m), 2)}  # (u_a x u_b)_z
-    weighted, null, volume2 = np.zeros(x.shape), np.zeros(x.shape), np.zeros(len(u))
-    for j, k, l in combinations(range(m), 3):
-        minor = z[j] * xy[k, l] - z[k] * xy[j, l] + z[l] * xy[j, k]
-        weighted[j] += minor * xy[k, l]  # minor^2 times Cramer's f_j = f_z (u_k x u_l)_z / minor
-        weighted[k] -= minor * xy[j, l]
-        weighted[l] += minor * xy[j, k]
-        volume2 += minor**2
-        if m == 4:
-            (left_out,) = {0, 1, 2, 3} - {j, k, l}
-            null[left_out] = (-1) ** left_out * minor
-    return f_z * weighted / volume2, null, np.sqrt(volume2)
-
-
-def _null_line_margin(f_p: np.ndarray, null: np.ndarray, f_min: float, f_max: float):
-    """Exact margin over f = f_p + lambda n (m = 4): max over lambda of the lowest of 2m lines.
-
-    f_p, null: (m, N) cable-major. Cable i gives the slack lines f_p,i + lambda n_i - f_min and
-    f_max - f_p,i - lambda n_i, one rising and one falling at slope |n_i|, with intercepts
-    half +- excess_i (half = (f_max - f_min) / 2). By LP duality the maximum of their lower
-    envelope is the minimum, over pairs of one rising and one falling line, of the height where
-    they cross: the average of the two intercepts weighted by the other line's |slope|. Those
-    weights are the LP multipliers, so the limiting line is the one whose partner is steeper.
-    Flooring |n_i| at 1e-300 makes flat lines (n_i = 0) ordinary pairs at weight ~1 (every pair
-    is dual feasible, so none undercuts the optimum). Returns the margin (N,) in [N] and the
-    limiting line index as in `_store`.
-    """
-    m, n_points = null.shape
-    sign = np.copysign(1.0, null)  # +1: the rising line is the f_min slack
-    excess = (f_p - (f_max + f_min) / 2) * sign
-    slope = np.maximum(np.abs(null), 1e-300)
-    # Pair (i, k) and its mirror (k, i) drop by d and -d: only unordered pairs are needed, and
-    # a pair of one cable's own two lines drops by 0 (the bound t <= half).
+    n_points, m = u.shape[:2]
+    half, mid = (f_max - f_min) / 2, (f_max + f_min) / 2
+    x, y, z = u.transpose(2, 1, 0)  # (m, B) views; contiguous for `mss.kinematics.cables`
+    r_mid = -mid * x.sum(axis=0), -mid * y.sum(axis=0), -mid * z.sum(axis=0)  # r - (0, 0, f_z)
+    largest, best = np.zeros((len(forces), n_points)), np.zeros((len(forces), n_points), int)
+    volume2, dot, term, l1 = (np.zeros(n_points) for _ in range(4))
     pairs = list(combinations(range(m), 2))
-    signed = np.empty((len(pairs), n_points))
-    best, largest = np.zeros(n_points, dtype=np.int64), np.full(n_points, -1.0)
-    for row, (i, k) in enumerate(pairs):  # running argmax of |d| (argmax over axis 0 is slow)
-        np.divide(excess[i] * slope[k] - excess[k] * slope[i], slope[i] + slope[k], out=signed[row])
-        size = np.abs(signed[row])
+    with np.errstate(divide="ignore", invalid="ignore"):  # 0/0 at w = 0, NaN rows: not larger
+        for p, (a, b) in enumerate(pairs):
+            w = y[a] * z[b] - z[a] * y[b], z[a] * x[b] - x[a] * z[b], x[a] * y[b] - y[a] * x[b]
+            l1[:] = CROSS_ROUNDING  # stands for |u_a . w| + |u_b . w|, then sum the others
+            for i in set(range(m)) - {a, b}:
+                np.multiply(x[i], w[0], out=dot)
+                dot += np.multiply(y[i], w[1], out=term)
+                dot += np.multiply(z[i], w[2], out=term)
+                if i > b:  # each minor det(u_a, u_b, u_i), a < b < i, once
+                    volume2 += np.square(dot, out=term)
+                l1 += np.abs(dot, out=dot)
+            w_r_mid = r_mid[0] * w[0] + r_mid[1] * w[1] + r_mid[2] * w[2]
+            for k, f_z in enumerate(forces):
+                ratio = np.abs(w_r_mid + f_z * w[2])
+                ratio /= l1
+                larger = ratio > largest[k]
+                np.copyto(largest[k], ratio, where=larger)
+                best[k][larger] = p
+    first, second = np.array(pairs).T
+    lines = np.array([_limiting_line(x, y, z, first[pair], second[pair], r_mid, f_z)
+                      for pair, f_z in zip(best, forces)])
+    return half - largest, lines, np.sqrt(volume2)
+
+
+def _limiting_line(x, y, z, a, b, r_mid, f_z):
+    """The limiting line (as in `_store`) of each point from its optimal pair of cables (a, b).
+
+    x, y, z: (m, B) direction components; a, b: (B,) cable indices. Cable i's multiplier is
+    proportional to |u_i . w| (w = u_a x u_b); its upper bound binds where u_i . w and w . r
+    have the same sign.
+    """
+    n_points = x.shape[1]
+    xa, ya, za, xb, yb, zb = (c[ends, np.arange(n_points)] for ends in (a, b) for c in (x, y, z))
+    w = ya * zb - za * yb, za * xb - xa * zb, xa * yb - ya * xb
+    cable, signed, largest = np.zeros(n_points, int), np.zeros(n_points), np.full(n_points, -1.0)
+    for i in range(len(x)):  # running argmax (argmax over the cable axis is slow)
+        dot = x[i] * w[0] + y[i] * w[1] + z[i] * w[2]
+        size = np.abs(dot)
         larger = size > largest
-        best[larger] = row
+        np.copyto(cable, i, where=larger)
+        np.copyto(signed, dot, where=larger)
         np.maximum(largest, size, out=largest)
-    points = np.arange(n_points)
-    d = np.take(signed, best * n_points + points)
-    first, second = np.take(np.array(pairs).T, best, axis=1)
-    # d > 0: (second rising, first falling) is the lower crossing; else (first rising, second falling)
-    positive = d > 0
-    rise = np.where(positive, second, first) * n_points + points
-    fall = np.where(positive, first, second) * n_points + points
-    rise_limits = np.take(slope, fall) >= np.take(slope, rise)
-    line = np.where(rise_limits, rise, fall)  # flat index of the limiting cable's (i, k)
-    upper_binds = np.take(sign, line) * np.where(rise_limits, -1.0, 1.0) > 0
-    return (f_max - f_min) / 2 - np.abs(d), upper_binds * m + line // n_points
+    along = r_mid[0] * w[0] + r_mid[1] * w[1] + (r_mid[2] + f_z) * w[2]  # w . r
+    return (signed * along > 0) * len(x) + cable
 
 
 def _batched_lp_margin(u: np.ndarray, f_min: float, f_max: float, f_z: float):
@@ -242,7 +258,7 @@ def _batched_lp_margin(u: np.ndarray, f_min: float, f_max: float, f_z: float):
     equalities are A f = b projected on range(A) through an SVD (rows V_r^T f = S_r^-1 U_r^T b,
     r = rank), so every block is feasible and bounded (2t <= f_max - f_min) and one bad point
     cannot make the whole LP infeasible. Points with b outside range(A) get -inf with no solve.
-    Used for m >= 5 and for the rare rank-deficient points with 3 or 4 cables.
+    Used only for the rare rank-deficient or near-singular points (volume <= VOLUME_TOL).
     """
     n_points, m = u.shape[:2]
     margin, line = np.full(n_points, -np.inf), np.zeros(n_points, int)

@@ -6,6 +6,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
+from mss import tension
 from mss.tension import tension_margin, tension_margin_reference
 
 HALF_SIDE, HEIGHT = 2.0, 3.5
@@ -87,6 +88,23 @@ def test_reference_reports_progress():
     assert done == [100, 200, 250]
 
 
+@pytest.mark.parametrize("m", [5, 6])
+def test_more_cables_need_no_lp_and_agree_with_the_batched_lp(m, monkeypatch):
+    # Lab pulleys give rank 3 at every point below them: the closed form serves all of them, over
+    # more than one block, and matches the exact HiGHS LP that served m > 4 before (range ends).
+    pulleys = [*SQUARE, (0.3, 0.1, HEIGHT + 0.2), (0.0, -HALF_SIDE, HEIGHT - 0.1)][:m]
+    points = np.random.default_rng(m).uniform((-1.9, -1.9, 0.0), (1.9, 1.9, 3.3),
+                                              (tension.POINTS_PER_BLOCK + 300, 3))
+    directions, limits, forces = directions_to(pulleys, points), (50.0, 800.0), (300.0, 700.0)
+    batched_lp = tension._batched_lp_margin
+    ends = [np.concatenate([batched_lp(directions[s : s + 512], *limits, f_z)[0]
+                            for s in range(0, len(points), 512)]) for f_z in forces]
+    monkeypatch.setattr(tension, "_batched_lp_margin", lambda *args: pytest.fail("LP called"))
+    fast = tension_margin(directions, limits, forces)
+    np.testing.assert_allclose(fast.margin, np.minimum(*ends), rtol=1e-9, atol=1e-7)
+    assert 0.2 < np.mean(fast.margin >= 0) < 0.95  # both signs are tested
+
+
 # --- random scenes -----------------------------------------------------------------------------
 
 def centimetres(lowest, highest):
@@ -100,12 +118,14 @@ coordinate, pulley_height, point_height = centimetres(-4, 4), centimetres(2, 4),
 
 
 @st.composite
-def scenes(draw, kinds=("lab", "general", "level", "vertical_plane", "flat_triplet")):
+def scenes(draw, kinds=("lab", "general", "level", "vertical_plane", "flat_triplet",
+                        "collinear_pair")):
     """(directions, limits, force range) of 6 points. A lab has pulleys near the corners of a
     square with D below and inside it (mostly feasible); the kinds other than lab and general are
     degenerate: D level with all pulleys (coplanar) or above them, pulleys and D in one vertical
-    plane (rank 2), D coplanar with three pulleys (a null-space component is zero). Pulleys stay
-    0.1 m apart and D 0.05 m off them, as in a lab."""
+    plane (rank 2), D coplanar with three pulleys (a null-space component is zero), D on the line
+    through two pulleys (two cables parallel or opposite up to rounding: u_0 x u_1 is noise).
+    Pulleys stay 0.1 m apart and D 0.05 m off them, as in a lab."""
     m = draw(st.sampled_from([3, 4, 5, 6]))
     kind = draw(st.sampled_from(kinds))
     pair = st.tuples(coordinate, coordinate)
@@ -129,6 +149,14 @@ def scenes(draw, kinds=("lab", "general", "level", "vertical_plane", "flat_tripl
         y = draw(coordinate)
         pulleys = [(draw(coordinate), y, draw(pulley_height)) for _ in range(m)]
         points = [(draw(coordinate), y, draw(point_height)) for _ in range(n_points)]
+    elif kind == "collinear_pair":  # D beyond pulley 0 on the line from pulley 1, or between them
+        start = np.array([*draw(pair), draw(pulley_height)])
+        step = np.array([draw(centimetres(-1, 1)), draw(centimetres(-1, 1)),
+                         draw(centimetres(0.1, 1))])
+        pulleys = [start, start + step]
+        pulleys += [(*draw(pair), draw(pulley_height)) for _ in range(m - 2)]
+        along = st.sampled_from([-3.0, -2.0, -1.0, -0.5, 0.5])
+        points = [start + draw(along) * step for _ in range(n_points)]
     else:  # flat_triplet: pulleys 0-2 and every D on one tilted plane through (0, 0, 3)
         tilt = np.array([*draw(pair), 4.0]) / 4.0
         across = np.array([-tilt[1], tilt[0], 0.0]) if tilt[:2].any() else np.array([1.0, 0, 0])
