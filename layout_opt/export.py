@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import optuna
 
+from mss.conditions import map_sets, reported, volume_labels
 from mss.evaluate import Evaluator, evaluate
 from mss.files import write_atomic, write_text_atomic
 from mss.lab_files import lab_urdf, planning_scene_text
@@ -47,9 +48,7 @@ from .run import Run, RunSettings, best_candidate, run_meta
 
 MANIFEST = "bundle.json"
 MESH_FOLDER = "meshes"
-MAP_STEMS = ("collision_map", "force_map", "infeasible_map")
 LAB_FILES = ("lab.urdf", "lab.scene")
-VOLUME_ROWS = (("feasible", "feasible"), ("collision_infeasible", "collision-infeasible (W_c)"), ("force_infeasible", "force-infeasible (W_f)"))
 
 
 @dataclass(frozen=True)
@@ -202,7 +201,7 @@ def export_bundle(view: RunView, candidate: Candidate, out) -> ExportResult:
     previous = check_out_folder(out)
     layout = view.layout(candidate)
     bundled, mesh_sources = _bundle_meshes(layout, out)
-    stems = [*MAP_STEMS, *(f"{stem}_E" for stem in MAP_STEMS)]
+    stems = [*map_sets(), *(f"{stem}_E" for stem in map_sets())]
     files = ["scene.yaml", *mesh_sources, "mss.urdf", *LAB_FILES, *(f"{stem}.stl" for stem in stems), "floorplan.png", "report.md", "summary.json", MANIFEST]
 
     out.mkdir(parents=True, exist_ok=True)
@@ -234,8 +233,7 @@ def export_bundle(view: RunView, candidate: Candidate, out) -> ExportResult:
     subtitle = (
         f"feasible {before['feasible']:.2f} \u2192 {after['feasible']:.2f} m\u00b3 "
         f"({before['feasible'] / box:.1%} \u2192 {after['feasible'] / box:.1%} of the {box:.2f} m\u00b3 workspace)\n"
-        f"collision-infeasible {before['collision_infeasible']:.2f} \u2192 {after['collision_infeasible']:.2f} m\u00b3, "
-        f"force-infeasible {before['force_infeasible']:.2f} \u2192 {after['force_infeasible']:.2f} m\u00b3"
+        + ", ".join(f"{c.words} {before[c.set_name]:.2f} \u2192 {after[c.set_name]:.2f} m\u00b3" for c in reported())
     )
     write_atomic(out / "floorplan.png", floorplan_png(view.scene, scene, maps, title, subtitle))
     report = report_markdown(view, candidate, scene, before, after, changes, reproduces, recorded, box, list(mesh_sources))
@@ -359,7 +357,7 @@ def report_markdown(view, candidate, scene, before, after, changes, reproduces, 
         "| set | before (the scene as it is) | after (this layout) | change |",
         "| --- | ---: | ---: | ---: |",
     ]
-    for key, label in VOLUME_ROWS:
+    for key, label in volume_labels():
         b, a = before[key], after[key]
         relative = f" ({(a - b) / b:+.1%})" if b else ""
         lines.append(f"| {label} | {b:.3f} m^3 ({b / box:.1%}) | {a:.3f} m^3 ({a / box:.1%}) | {a - b:+.3f} m^3{relative} |")
@@ -387,8 +385,8 @@ def report_markdown(view, candidate, scene, before, after, changes, reproduces, 
         "- `mss.urdf`: the MSS (reversed-tree URDF) with this layout's pulleys as fixed frames `pulley_<i>_anchor`",
         "- `lab.urdf`: the obstacles as fixed links (primitives or the meshes in `meshes/`) and the maps as collision meshes, lab frame, metres",
         "- `lab.scene`: the same obstacles and maps as a MoveIt planning scene (RViz: Scene Objects, Import)",
-        "- `collision_map.stl`, `force_map.stl`, `infeasible_map.stl`: closed non-feasibility maps (lab frame, metres) for the position of D",
-        f"- `collision_map_E.stl`, `force_map_E.stl`, `infeasible_map_E.stl`: the same for the coupling point E ({scene.mss.coupling_offset:.3f} m below D)",
+        f"- {', '.join(f'`{stem}.stl`' for stem in map_sets())}: closed non-feasibility maps (lab frame, metres) for the position of D",
+        f"- {', '.join(f'`{stem}_E.stl`' for stem in map_sets())}: the same for the coupling point E ({scene.mss.coupling_offset:.3f} m below D)",
         "- `floorplan.png`: top view with the moves and the feasible workspace by usable height",
         "- `summary.json`: the `mss-layout evaluate` summary of `scene.yaml`",
         "",

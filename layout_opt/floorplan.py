@@ -22,7 +22,7 @@ from matplotlib.path import Path as MplPath  # noqa: E402
 from mss.evaluate import FeasibilityMaps  # noqa: E402
 from mss.scene import Obstacle, Scene  # noqa: E402
 
-from .recording import obstacle_colour  # noqa: E402
+from .colours import obstacle_colour  # noqa: E402
 
 MOVE_TOLERANCE = 5e-4  # m (and rad): below this an obstacle or pulley counts as not moved
 FIXED_FILL = "#b9b9b9"

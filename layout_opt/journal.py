@@ -17,12 +17,14 @@ from optuna.distributions import FloatDistribution
 from optuna.exceptions import UpdateFinishedTrialError
 from optuna.trial import TrialState, create_trial
 
+from mss.conditions import volume_keys
+
 from .errors import RunDirError
 
 STUDY_NAME = "mss-layout"
 OPEN_ATTEMPTS = 5
 FINISHED = (TrialState.COMPLETE, TrialState.FAIL)
-VOLUME_KEYS = ("feasible_m3", "collision_infeasible_m3", "force_infeasible_m3")
+VOLUME_KEYS = volume_keys()  # feasible_m3, then each condition's infeasible set
 
 
 @dataclass

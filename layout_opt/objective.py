@@ -11,6 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from mss.conditions import reported
 from mss.evaluate import Evaluator, check_points
 from mss.geometry import transform_points
 from mss.scene import Scene
@@ -22,7 +23,7 @@ from .required_paths import path_verdict
 class Assessment(NamedTuple):
     status: str  # "ok", "infeasible:required_feasible" or "infeasible:required_path"
     violation: float  # required points that are not feasible, or see `required_paths.PathVerdict`
-    volumes: dict  # feasible_m3, collision_infeasible_m3, force_infeasible_m3 (ok only)
+    volumes: dict  # `objective_volumes` (ok only)
     duration_s: float
     detail: str = ""  # what failed, in words (the path file and move)
 
@@ -46,11 +47,12 @@ def region_mask(points: np.ndarray, region) -> np.ndarray:
 
 
 def objective_volumes(maps, region) -> dict:
-    """The journal's volumes [m^3] of an evaluation: feasible inside `region` (or everywhere), W_c, W_f."""
+    """The journal's volumes [m^3] of an evaluation (`mss.conditions.volume_keys`): feasible
+    inside `region` (or everywhere), then each condition's infeasible set."""
+    volumes = maps.volumes
     return {
         "feasible_m3": maps.grid.volume(maps.feasible & region_mask(maps.points, region)),
-        "collision_infeasible_m3": maps.volumes["collision_infeasible"],
-        "force_infeasible_m3": maps.volumes["force_infeasible"],
+        **{f"{c.set_name}_m3": volumes[c.set_name] for c in reported()},
     }
 
 

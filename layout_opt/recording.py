@@ -38,13 +38,25 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 import trimesh
-from scipy.ndimage import distance_transform_edt
 
+from mss.conditions import reported
 from mss.evaluate import Evaluator, FeasibilityMaps, check_points
 from mss.maps import map_mesh
 from mss.scene import Scene
 
-from .journal import Candidate
+from .colours import (
+    CABLE_COLOURS,
+    FEASIBLE_COLOUR,
+    NO_DISTRIBUTION_COLOUR,
+    OBSTACLE_COLOURS,
+    OVERLOAD_COLOUR,
+    PLAIN_VOLUME_COLOUR,
+    SLACK_COLOUR,
+    VOLUME_COLOURS,
+    map_colours,
+    obstacle_colour,
+)
+from .journal import VOLUME_KEYS, Candidate
 from .objective import objective_volumes, required_points
 
 APPLICATION_ID = "mss-layout"
@@ -56,24 +68,6 @@ FEASIBLE_POINT_Z_STRIDE = 2  # feasible points of every other grid layer in z
 CABLE_TARGETS = ((0.5, 0.5), (0.25, 0.25), (0.75, 0.25), (0.75, 0.75), (0.25, 0.75))  # xy fractions of the box
 CABLE_TARGET_HEIGHT = 0.5  # fraction of the box height
 PULLEY_BOUND_THICKNESS = 0.05  # m: a pulley box along an axis that does not move
-
-# tab10, so the floor plan (matplotlib) and the recording agree on an obstacle's colour
-OBSTACLE_COLOURS = (
-    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
-    (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
-)
-CABLE_COLOURS = ((230, 25, 75), (60, 180, 75), (0, 130, 200), (245, 130, 48), (145, 30, 180), (70, 240, 240))
-SLACK_COLOUR = (60, 110, 230)  # f_min binds: a cable would go slack
-OVERLOAD_COLOUR = (220, 40, 40)  # f_max binds: a cable would be overloaded
-NO_DISTRIBUTION_COLOUR = (120, 120, 120)  # no tension distribution at all
-FEASIBLE_COLOUR = (40, 170, 80)
-MAP_ALPHA = 150
-
-
-def obstacle_colour(index: int) -> tuple[int, int, int]:
-    """RGB (0-255) of the obstacle at `index` in scene order."""
-    return OBSTACLE_COLOURS[index % len(OBSTACLE_COLOURS)]
-
 
 def display_mesh(mesh: trimesh.Trimesh, max_faces: int = MAX_DISPLAY_FACES) -> trimesh.Trimesh:
     """`mesh` with at most `max_faces` faces, by vertex clustering (for display only, not closed)."""
@@ -96,38 +90,6 @@ def display_mesh(mesh: trimesh.Trimesh, max_faces: int = MAX_DISPLAY_FACES) -> t
         if len(new_faces) <= max_faces:
             return trimesh.Trimesh(merged, new_faces, process=False)
         cell *= 1.5
-
-
-def nearest_in_mask(maps: FeasibilityMaps, mask: np.ndarray, vertices: np.ndarray) -> np.ndarray:
-    """Flat grid index (V,) of the grid point in `mask` nearest to each vertex of its map mesh."""
-    grid = maps.grid
-    inside = np.asarray(mask, bool).reshape(grid.shape)
-    indices = distance_transform_edt(~inside, sampling=grid.spacing, return_distances=False, return_indices=True)
-    ijk = np.rint((np.asarray(vertices) - grid.box_min) / grid.spacing).astype(np.int64)
-    ijk = np.clip(ijk, 0, np.array(grid.shape) - 1)
-    nearest = indices[:, ijk[:, 0], ijk[:, 1], ijk[:, 2]]
-    return np.ravel_multi_index(tuple(nearest), grid.shape)
-
-
-def collision_colours(maps: FeasibilityMaps, vertices: np.ndarray) -> np.ndarray:
-    """RGBA (V, 4) of collision-map vertices: the colour of the obstacle blocking the nearest point."""
-    mask = ~maps.collision_free
-    palette = np.array([obstacle_colour(j) for j in range(max(len(maps.obstacle_names), 1))] + [NO_DISTRIBUTION_COLOUR], np.uint8)
-    blocking = maps.collision.blocking_obstacle[nearest_in_mask(maps, mask, vertices)]
-    return _with_alpha(palette[np.where(blocking >= 0, blocking, len(palette) - 1)])
-
-
-def force_colours(maps: FeasibilityMaps, vertices: np.ndarray) -> np.ndarray:
-    """RGBA (V, 4) of force-map vertices: blue where f_min binds, red where f_max does, grey where
-    no distribution exists (at the nearest force-infeasible grid point)."""
-    mask = ~maps.force_feasible
-    bound = maps.tension.limiting_bound[nearest_in_mask(maps, mask, vertices)]
-    palette = np.array([SLACK_COLOUR, OVERLOAD_COLOUR, NO_DISTRIBUTION_COLOUR], np.uint8)
-    return _with_alpha(palette[np.where(bound >= 0, bound, 2)])
-
-
-def _with_alpha(rgb: np.ndarray) -> np.ndarray:
-    return np.concatenate([rgb, np.full((len(rgb), 1), MAP_ALPHA, np.uint8)], axis=1)
 
 
 def cable_targets(maps: FeasibilityMaps) -> np.ndarray:
@@ -214,10 +176,8 @@ class Recorder:
         for name, (low, high) in self._pulley_bounds().items():
             log(f"lab/pulley_bounds/{name}", rr.Boxes3D(mins=[low], sizes=[high - low], colors=[(200, 150, 0)],
                                                         fill_mode="majorwireframe", radii=0.01, labels=[f"{name} bounds"]), static=True)
-        volume_series = {"feasible_m3": FEASIBLE_COLOUR, "best_m3": (0, 0, 0), "collision_infeasible_m3": (255, 127, 14),
-                         "force_infeasible_m3": OVERLOAD_COLOUR}
-        for key, colour in volume_series.items():
-            log(f"volumes/{key}", rr.SeriesLines(colors=[colour], names=[key]), static=True)
+        for key in ("feasible_m3", "best_m3", *VOLUME_KEYS[1:]):
+            log(f"volumes/{key}", rr.SeriesLines(colors=[VOLUME_COLOURS.get(key, PLAIN_VOLUME_COLOUR)], names=[key]), static=True)
         log("volumes/feasible_m3", rr.SeriesPoints(colors=[FEASIBLE_COLOUR], names=["feasible_m3"], marker_sizes=[3.0]), static=True)
         for index, name in enumerate(self.space.names if self.space is not None else []):
             log(f"parameters/{name}", rr.SeriesLines(colors=[OBSTACLE_COLOURS[index % 10]], names=[name]), static=True)
@@ -343,16 +303,13 @@ class Recorder:
         """The collision and force maps and the feasible points, each only when it changed
         (the viewer shows the latest one logged at or before a candidate)."""
         log = self.rec.log
-        collision, force = ~maps.collision_free, ~maps.force_feasible
-        parts = (
-            ("lab/maps/collision", collision, maps.collision.blocking_obstacle[collision], collision_colours),
-            ("lab/maps/force", force, maps.tension.limiting_bound[force], force_colours),
-        )
-        for entity, mask, attribution, colouring in parts:
-            if not self._changed(entity, candidate_id, mask, attribution):
+        for condition in reported():
+            entity, mask = f"lab/maps/{condition.name}", ~maps.ok(condition.name)
+            attribution = condition.attribution(maps.results[condition.name])
+            if not self._changed(entity, candidate_id, mask, *(() if attribution is None else (attribution[mask],))):
                 continue
             mesh = display_mesh(map_mesh(maps.grid, mask))
-            log(entity, _mesh3d(mesh, colouring(maps, mesh.vertices)) if len(mesh.faces) else rr.Clear(recursive=False))
+            log(entity, _mesh3d(mesh, map_colours(maps, condition.name, mesh.vertices)) if len(mesh.faces) else rr.Clear(recursive=False))
         if self._changed("lab/feasible_points", candidate_id, maps.feasible):
             layers = np.arange(maps.grid.shape[2]) % FEASIBLE_POINT_Z_STRIDE == 0
             shown = maps.feasible & np.tile(layers, maps.grid.shape[0] * maps.grid.shape[1])

@@ -65,7 +65,6 @@ the final maps of a chosen layout, not for the optimiser's inner loop.
 import math
 import multiprocessing
 import os
-import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
@@ -86,6 +85,7 @@ from .solids import (
     to_manifold,
     union_solids,
 )
+from .timing import Stopwatch
 
 FAR_MARGIN = 1.01  # the far copy of a shadow lies 1 % beyond the farthest box corner
 PARALLEL_FROM = 200  # grown pieces from which the per-cable unions run in worker processes
@@ -271,13 +271,8 @@ def exact_collision_map(scene, tolerance: float = GROWTH_TOLERANCE, workers: int
         per core (at most one per cable and the platform) once there are PARALLEL_FROM pieces,
         else 1. The result does not depend on it.
     """
-    timings, clock = {}, time.perf_counter()
-
-    def lap(stage):
-        nonlocal clock
-        now = time.perf_counter()
-        timings[stage] = timings.get(stage, 0.0) + now - clock
-        clock = now
+    watch = Stopwatch()
+    lap, timings = watch.lap, watch.timings
 
     mss, workspace = scene.mss, scene.workspace
     box_min, box_max = np.asarray(workspace.min, float), np.asarray(workspace.max, float)

@@ -16,10 +16,10 @@ import numpy as np
 import trimesh
 from skimage.measure import marching_cubes
 
+from .conditions import map_sets
 from .files import write_atomic
 from .grid import WorkspaceGrid
 
-MAP_SETS = {"collision_map": "collision_infeasible", "force_map": "force_infeasible", "infeasible_map": "infeasible"}
 INFLATE_SPHERE_SEGMENTS = 16  # polygon sphere for --inflate, scaled so that it contains the true one
 
 
@@ -64,10 +64,11 @@ def _containing_sphere(radius: float) -> manifold3d.Manifold:
 
 
 def map_meshes(maps, inflate: float = 0.0, coupling_offset: float = 0.0) -> dict[str, trimesh.Trimesh]:
-    """The six maps of a `FeasibilityMaps`: `<name>` for D and `<name>_E` for E, by file stem."""
+    """The maps of a `FeasibilityMaps` (`mss.conditions.map_sets`, six for the bundled conditions):
+    `<stem>` for D and `<stem>_E` for E, by file stem."""
     masks = maps.masks()
     meshes = {}
-    for stem, key in MAP_SETS.items():
+    for stem, key in map_sets().items():
         mesh = map_mesh(maps.grid, masks[key], inflate)
         meshes[stem] = mesh
         meshes[f"{stem}_E"] = mesh.copy().apply_translation([0.0, 0.0, -coupling_offset])

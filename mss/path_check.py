@@ -45,13 +45,13 @@ import fcl
 import numpy as np
 
 from .collision import fcl_obstacle, has_coupling_rod, inside_surface, objects_collide, quaternion_z_to
+from .conditions import MARGIN_TOLERANCE
 from .errors import InputFileError
 from .kinematics import cable_geometry
 from .tension import tension_margin
 
 COLUMNS = ("x", "y", "z")
 OPTIONAL_COLUMNS = ("t",)
-MARGIN_TOLERANCE = 1e-9  # [N] as in mss.evaluate: a margin this close below 0 still counts as feasible
 TENSION_START_STEP = 0.02  # [m] first sampling of a move for the tension certificate
 TENSION_RESOLUTION = 1e-6  # [m] a gap this short that the certificate cannot close counts as infeasible
 DEGENERATE_THICKNESS = 1e-9  # [m] a swept triangle thinner than this is tested as segments

@@ -27,7 +27,7 @@ import viser
 from mss.maps import map_mesh
 from mss.scene import Scene
 
-from ..recording import (
+from ..colours import (
     CABLE_COLOURS, FEASIBLE_COLOUR, NO_DISTRIBUTION_COLOUR, OVERLOAD_COLOUR, SLACK_COLOUR, nearest_in_mask, obstacle_colour,
 )
 from .session import Update

@@ -18,6 +18,7 @@ from typing import Callable
 import numpy as np
 import viser
 
+from mss.conditions import infeasible_label, volume_labels
 from mss.scene import Scene
 
 from .session import Update
@@ -38,9 +39,8 @@ def volumes_markdown(update: Update, median_latency: float | None, updates: int,
     lines = [
         f"**feasible volume: {volumes['feasible']:.3f} m^3** ({volumes['feasible'] / workspace:.1%} of {workspace:.2f} m^3)",
         "",
-        f"- collision-infeasible (W_c): {_volume_share(volumes['collision_infeasible'], workspace)}",
-        f"- force-infeasible (W_f): {_volume_share(volumes['force_infeasible'], workspace)}",
-        f"- infeasible (W_c, W_f or cable lengths): {_volume_share(volumes['infeasible'], workspace)}",
+        *(f"- {label}: {_volume_share(volumes[key], workspace)}" for key, label in volume_labels()[1:]),
+        f"- {infeasible_label()}: {_volume_share(volumes['infeasible'], workspace)}",
     ]
     if not math.isclose(update.volumes["feasible_m3"], volumes["feasible"]):
         lines.append(f"- feasible in the objective's region: {update.volumes['feasible_m3']:.3f} m^3")
