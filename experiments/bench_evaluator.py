@@ -1,6 +1,6 @@
 """Time the fast evaluator against the paper's per-point reference, and show how its cost grows.
 
-Run: python experiments/bench_evaluator.py [SCENE] [--quick] [--no-scaling] [--repeats N]
+Run: python experiments/bench_evaluator.py [SCENE] [--quick] [--no-scaling] [--repeats N] [--max-points N]
      mss-layout bench [--quick] [SCENE]                  (the same script)
 SCENE defaults to scenes/oos_lab/scene.yaml (the paper's grid, 24,633 points).
 
@@ -280,8 +280,12 @@ def run_case(case: dict) -> dict:
     }
 
 
-def scaling(scene_path: Path, out, quick: bool) -> list[dict]:
-    cases = [{"kind": "grid", "target": t, "repeats": 3 if t >= 1_000_000 else 10} for t in GRID_TARGETS]
+def scaling(scene_path: Path, out, quick: bool, max_points: int | None = None) -> list[dict]:
+    """The scaling table; grids above `max_points` (and so above --max-points) are skipped."""
+    targets = [t for t in GRID_TARGETS if max_points is None or t <= max_points]
+    if len(targets) < len(GRID_TARGETS):
+        out(f"  grids above --max-points {max_points:,} skipped")
+    cases = [{"kind": "grid", "target": t, "repeats": 3 if t >= 1_000_000 else 10} for t in targets]
     cases += [{"kind": "triangles", "subdivisions": s, "repeats": 10} for s in ICOSPHERE_SUBDIVISIONS]
     rows = []
     with tempfile.TemporaryDirectory() as folder:
@@ -323,12 +327,13 @@ def scaling(scene_path: Path, out, quick: bool) -> list[dict]:
     return rows
 
 
-def run(scene_path: Path = DEFAULT_SCENE, quick: bool = False, with_scaling: bool = True, repeats: int = 20, out=print) -> dict:
+def run(scene_path: Path = DEFAULT_SCENE, quick: bool = False, with_scaling: bool = True, repeats: int = 20, out=print,
+        max_points: int | None = None) -> dict:
     scene_path = Path(scene_path).resolve()
     report = {"paper_grid": paper_grid(scene_path, quick, repeats, out)}
     report["search"] = search_reuse(scene_path, out)
     if with_scaling:
-        report["scaling"] = scaling(scene_path, out, quick)
+        report["scaling"] = scaling(scene_path, out, quick, max_points)
     return report
 
 
@@ -339,12 +344,13 @@ def main(argv=None) -> int:
     parser.add_argument("--no-scaling", action="store_true", help="skip the scaling table")
     parser.add_argument("--repeats", type=int, default=20, help="warm calls per timing (the minimum is reported)")
     parser.add_argument("--json", type=Path, help="also write the figures to this JSON file")
+    parser.add_argument("--max-points", type=int, help="skip scaling grids larger than this")
     parser.add_argument("--case", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.case:
         print(json.dumps(run_case(json.loads(args.case))))
         return 0
-    report = run(args.scene, args.quick, not args.no_scaling, args.repeats)
+    report = run(args.scene, args.quick, not args.no_scaling, args.repeats, max_points=args.max_points)
     if args.json:
         args.json.write_text(json.dumps(report, indent=2))
     return 0

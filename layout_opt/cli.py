@@ -1,7 +1,9 @@
 """The `mss-layout` command line: one subcommand per job, bad input refused in one line.
 
 Every command validates all of its input before it creates or writes anything. Errors that are
-the user's (`mss.errors.MssError`) print one line and exit 2; `--debug` shows the traceback.
+the user's (`mss.errors.MssError`) and those of the machine (`OSError`: a full disk, a folder
+that cannot be written) print one line and exit 2; `--debug` shows the traceback. Ctrl-C at any
+moment, the imports included, exits 130 without a traceback.
 Output lines are never wrapped by the program (a log file keeps each message on one line); with
 `--json` a command prints its result as one JSON object on stdout and everything else on stderr.
 """
@@ -11,20 +13,16 @@ import json
 import sys
 import warnings
 
-from rich.console import Console
-
-from mss.errors import MssError
-
-from . import __version__
-from .commands import COMMANDS
-from .commands.outcome import Outcome
-
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
+DESCRIPTION = __doc__.splitlines()[0]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="mss-layout", description=__doc__.splitlines()[0])
+    from . import __version__
+    from .commands import COMMANDS
+
+    parser = argparse.ArgumentParser(prog="mss-layout", description=DESCRIPTION)
     parser.add_argument("--debug", action="store_true", help="show tracebacks of refused input")
     parser.add_argument("--version", action="version", version=f"mss-layout {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -43,24 +41,42 @@ def _show_warnings(command: str) -> None:
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
-    as_json = getattr(args, "json", False) is True
-    console = Console(stderr=as_json, soft_wrap=True)
-    _show_warnings(args.command)
+    command, as_json = None, False
     try:
-        outcome = args.run(args, console)
-    except MssError as error:
-        if args.debug:
-            raise
-        print(f"mss-layout {args.command}: error: {error}", file=sys.stderr)
-        outcome = Outcome(EXIT_BAD_INPUT, {"error": str(error)})
+        from rich.console import Console
+
+        from mss.errors import MssError
+
+        from .commands.outcome import Outcome
+
+        args = build_parser().parse_args(argv)
+        command = args.command
+        as_json = getattr(args, "json", False) is True
+        console = Console(stderr=as_json, soft_wrap=True)
+        _show_warnings(args.command)
+        try:
+            outcome = args.run(args, console)
+        except (MssError, OSError) as error:
+            if args.debug:
+                raise
+            print(f"mss-layout {command}: error: {_one_line(error)}", file=sys.stderr)
+            outcome = Outcome(EXIT_BAD_INPUT, {"error": _one_line(error)})
+        status, result = outcome if isinstance(outcome, tuple) else (outcome, {})
     except KeyboardInterrupt:
-        print(f"mss-layout {args.command}: interrupted", file=sys.stderr)
-        outcome = Outcome(EXIT_INTERRUPTED, {"error": "interrupted"})
-    status, result = outcome if isinstance(outcome, Outcome) else (outcome, {})
+        print(f"mss-layout{' ' + command if command else ''}: interrupted", file=sys.stderr)
+        status, result = EXIT_INTERRUPTED, {"error": "interrupted"}
     if as_json:
-        print(json.dumps({"command": args.command, "exit_status": status, **result}), flush=True)
+        print(json.dumps({"command": command, "exit_status": status, **result}), flush=True)
     return status
+
+
+def _one_line(error: Exception) -> str:
+    """An `MssError`'s message; for an `OSError` the file and the system's reason, and what to do."""
+    if not isinstance(error, OSError):
+        return str(error)
+    where = f"{error.filename}: " if error.filename else ""
+    reason = error.strerror or (str(error).splitlines() or [type(error).__name__])[0]
+    return f"{where}{reason} (check the path, its permissions and the free disk space, then run the command again)"
 
 
 if __name__ == "__main__":

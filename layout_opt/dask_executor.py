@@ -11,13 +11,15 @@ import dataclasses
 import hashlib
 import logging
 import uuid
+from concurrent.futures import CancelledError
 from pathlib import Path
 
 from distributed import Client, LocalCluster, WorkerPlugin, as_completed, get_worker
+from distributed.comm.core import CommClosedError
 
 from mss.evaluate import Evaluator
 
-from .errors import UsageError
+from .errors import UsageError, WorkersLost
 from .executors import assess_candidate
 
 PLUGIN_NAME = "mss-layout-run"
@@ -55,7 +57,7 @@ class DaskExecutor:
     """A Dask client: on a `LocalCluster` of `workers` processes on 127.0.0.1, or on `scheduler`."""
 
     def __init__(self, space, experiment, workers: int, scheduler: str):
-        self.cluster = None
+        self.cluster, self.address = None, scheduler
         try:
             if scheduler == "local":
                 self.cluster = LocalCluster(
@@ -65,7 +67,7 @@ class DaskExecutor:
                 self.client = Client(self.cluster)
             else:
                 self.client = Client(scheduler, timeout="5s")
-        except (OSError, TimeoutError) as error:
+        except (OSError, TimeoutError, ValueError, TypeError) as error:
             raise UsageError(f"--scheduler: cannot reach the Dask scheduler '{scheduler}' ({error}); start one with 'dask scheduler'") from None
         self.client.register_plugin(RunContextPlugin(space, experiment), name=PLUGIN_NAME)
         self.token = uuid.uuid4().hex[:8]
@@ -75,8 +77,14 @@ class DaskExecutor:
             self.client.submit(_assess_on_worker, candidate_id, values, key=f"mss-candidate-{self.token}-{candidate_id}", retries=TASK_RETRIES, pure=False)
             for candidate_id, values in tasks
         ]
-        for future in as_completed(futures):
-            yield future.result()
+        try:
+            for future in as_completed(futures):
+                yield future.result()
+        except (CancelledError, CommClosedError, OSError, TimeoutError) as error:
+            raise WorkersLost(
+                f"lost the Dask scheduler '{self.address}' ({type(error).__name__}); the journal keeps every finished "
+                "candidate: restart the scheduler and resume with --resume"
+            ) from None
 
     def close(self):
         self.client.close()

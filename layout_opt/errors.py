@@ -9,3 +9,7 @@ class UsageError(MssError):
 
 class RunDirError(MssError):
     """RUN_DIR cannot be used for this run (foreign, corrupted, or not empty)."""
+
+
+class WorkersLost(MssError):
+    """The processes or the cluster evaluating candidates are gone; the journal keeps what finished."""

@@ -40,7 +40,7 @@ from .design_space import DesignSpace
 from .errors import RunDirError, UsageError
 from .experiment import load_experiment
 from .floorplan import MOVE_TOLERANCE, floorplan_png
-from .journal import STUDY_NAME, Candidate, Journal, default_storage
+from .journal import STUDY_NAME, Candidate, Journal, default_storage, describe_difference
 from .objective import objective_volumes
 from .optimise import read_run_info
 from .outputs import json_bytes, summary
@@ -101,10 +101,9 @@ def open_run(run_dir) -> RunView:
     storage = info.get("storage") or default_storage(run_dir)
     stored = _stored_meta(run_dir, storage)
     if stored != meta:
-        differing = ", ".join(sorted(k for k in set(stored) | set(meta) if stored.get(k) != meta.get(k)))
         raise RunDirError(
-            f"{run_dir}: the experiment {experiment_path} or its scene changed since this run (differs in: {differing}); "
-            "export needs them as they were when the run was made"
+            f"{run_dir}: the experiment {experiment_path}, its scene or a mesh changed since this run "
+            f"(changed: {describe_difference(stored, meta)}); export needs them as they were when the run was made"
         )
     candidates = Journal(storage, meta).candidates()
     return RunView(run_dir, experiment_path, experiment, scene, space, settings, candidates)

@@ -51,6 +51,39 @@ class Candidate:
         return self.finished and not self.status.startswith("rejected")
 
 
+def check_storage_url(url: str) -> None:
+    """Refuse a journal URL that cannot be used (malformed, or its database driver is missing)."""
+    try:
+        sqlalchemy.engine.make_url(url).get_dialect().import_dbapi()
+    except sqlalchemy.exc.ArgumentError:
+        raise RunDirError(f"--storage {url}: not a database URL; give e.g. sqlite:////path/study.db or postgresql://user@host/db") from None
+    except (ImportError, sqlalchemy.exc.NoSuchModuleError) as error:
+        raise RunDirError(f"--storage {url}: its database driver is not installed ({error}); install it (for PostgreSQL: pip install psycopg2-binary)") from None
+
+
+def describe_difference(stored: dict, meta: dict) -> str:
+    """Which parts of a run's identity differ, in words (a changed mesh named by its obstacle)."""
+    words = []
+    for key in sorted(set(stored) | set(meta)):
+        if stored.get(key) == meta.get(key):
+            continue
+        if key == "meshes_sha256" and isinstance(stored.get(key), dict):
+            old, new = stored[key], meta.get(key) or {}
+            changed = sorted(name for name in set(old) | set(new) if old.get(name) != new.get(name))
+            words.append(f"the mesh file of {', '.join(changed)} (its contents)")
+        else:
+            words.append({"experiment_sha256": "the experiment or its scene file"}.get(key, key))
+    return ", ".join(words)
+
+
+def _refuse_foreign_database(engine, storage_url: str) -> None:
+    """A database that holds tables but no Optuna study is someone else's: never add ours to it."""
+    tables = sqlalchemy.inspect(engine).get_table_names()
+    if tables and "studies" not in tables:
+        shown = ", ".join(sorted(tables)[:5]) + (", ..." if len(tables) > 5 else "")
+        raise RunDirError(f"{storage_url}: a database of another program (tables: {shown}), not an mss-layout journal; use a new RUN_DIR or --storage")
+
+
 def default_storage(run_dir: Path) -> str:
     """The journal's URL when none is given: SQLite in RUN_DIR/study.db."""
     return f"sqlite:///{Path(run_dir).resolve() / 'study.db'}"
@@ -75,8 +108,7 @@ class Journal:
         if stored is None:
             self.study.set_user_attr("meta", meta)
         elif stored != meta:
-            differing = sorted(k for k in set(stored) | set(meta) if stored.get(k) != meta.get(k))
-            raise RunDirError(f"{storage_url}: the journal belongs to another run (differs in: {', '.join(differing)}); use a new RUN_DIR")
+            raise RunDirError(f"{storage_url}: the journal belongs to another run (changed: {describe_difference(stored, meta)}); use a new RUN_DIR")
         self.axis_names = meta["axes"]
         self.storage_url = storage_url
 
@@ -84,6 +116,11 @@ class Journal:
         """Open (or create) the study; return the meta it holds (None if new)."""
         sqlite = storage_url.startswith("sqlite")
         engine = {"connect_args": {"timeout": 60}} if sqlite else {}
+        probe = sqlalchemy.create_engine(storage_url, **engine)
+        try:
+            _refuse_foreign_database(probe, storage_url)
+        finally:
+            probe.dispose()
         self.storage = optuna.storages.RDBStorage(storage_url, engine_kwargs=engine)
         names = optuna.get_all_study_names(self.storage)
         if names and STUDY_NAME not in names:

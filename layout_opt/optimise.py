@@ -1,18 +1,32 @@
-"""The `optimise` command: validate, open (or resume) RUN_DIR, run the search, write the results."""
+"""The `optimise` command: validate, open (or resume) RUN_DIR, run the search, write the results.
+
+A run is what it claims to be: RUN_DIR/run.json keeps the settings it was started with, and a
+`--resume` runs on with those (a different value is refused, naming it and the stored one; a
+larger `--budget` extends the run, said so). RUN_DIR is locked while a process works in it. A
+refusal leaves no RUN_DIR behind, and an existing one as it was.
+"""
 
 import dataclasses
+import fcntl
 import json
+import os
+import shutil
+import socket
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 from rich.console import Console
 
+from mss.errors import MssError
 from mss.files import write_text_atomic
 from mss.grid import DEFAULT_MAX_POINTS, check_grid_size
 
-from .errors import RunDirError
-from .experiment import load_experiment
 from .commands.outcome import Outcome
+from .errors import RunDirError, UsageError
+from .executors import make_executor
+from .experiment import load_experiment
+from .journal import check_storage_url
 from .progress import Counter
 from .recording import RECORDING_NAME, Recorder
 from .run import Run, RunSettings, best_candidate
@@ -20,21 +34,59 @@ from .run_outputs import write_best, write_candidates_csv
 
 
 RUN_INFO = "run.json"
+LOCK_NAME = "run.lock"
+WORKERS_PER_CORE = 4  # more worker processes than this per core only thrash
+MAX_SEED = 2**32 - 1  # numpy's legacy generators (and CMA-ES) take 32-bit seeds
+RESUMABLE = ("method", "budget", "seed", "workers", "executor")  # run.json settings a resume must keep
 
 
-def prepare_run_dir(run_dir: Path, resume: bool) -> None:
-    """Refuse a non-empty RUN_DIR unless resuming; create it if missing."""
+def prepare_run_dir(run_dir: Path, resume: bool):
+    """Refuse a non-empty RUN_DIR unless resuming; create it if missing; return its held lock."""
     if run_dir.exists() and not run_dir.is_dir():
         raise RunDirError(f"--out: '{run_dir}' exists and is not a folder; choose another path")
-    if run_dir.is_dir() and any(run_dir.iterdir()) and not resume:
+    if run_dir.is_dir():
+        _refuse_if_in_use(run_dir)
+    entries = [p for p in run_dir.iterdir() if p.name != LOCK_NAME] if run_dir.is_dir() else []
+    if entries and not resume:
         raise RunDirError(f"--out: '{run_dir}' is not empty; pass --resume to continue that run, or choose a new folder")
-    if resume and run_dir.is_dir() and any(run_dir.iterdir()) and not any((run_dir / n).is_file() for n in ("study.db", RUN_INFO)):
+    if resume and entries and not any((run_dir / n).is_file() for n in ("study.db", RUN_INFO)):
         raise RunDirError(f"--out: '{run_dir}' holds no study.db or {RUN_INFO}, so it is not a run folder of mss-layout; choose another path")
     run_dir.mkdir(parents=True, exist_ok=True)
+    return _lock(run_dir)
+
+
+def _lock(run_dir: Path):
+    """An exclusive lock on RUN_DIR/run.lock, held while the returned file is open (a killed
+    process releases it with its file descriptors)."""
+    handle = open(run_dir / LOCK_NAME, "a+")
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.seek(0)
+        holder = handle.read().strip() or "another process"
+        handle.close()
+        raise RunDirError(f"--out: '{run_dir}' is in use by {holder}; wait until it ends, or choose another folder") from None
+    handle.truncate(0)
+    handle.write(f"mss-layout process {os.getpid()} on {socket.gethostname()}\n")
+    handle.flush()
+    return handle
+
+
+def _refuse_if_in_use(run_dir: Path) -> None:
+    """Refuse RUN_DIR while another process holds its lock (testing it changes nothing)."""
+    path = run_dir / LOCK_NAME
+    if not path.is_file():
+        return
+    with open(path) as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = handle.read().strip() or "another process"
+            raise RunDirError(f"--out: '{run_dir}' is in use by {holder}; wait until it ends, or choose another folder") from None
 
 
 def write_run_info(run_dir: Path, experiment_path: Path, experiment, settings: RunSettings, storage: str | None) -> None:
-    """RUN_DIR/run.json: which experiment, scene and journal made the run (for export and review).
+    """RUN_DIR/run.json: which experiment, scene, settings and journal made the run.
 
     `storage` is null for the default journal, RUN_DIR/study.db, so that a moved RUN_DIR works.
     """
@@ -53,46 +105,170 @@ def read_run_info(run_dir: Path) -> dict:
     if not path.is_file():
         raise RunDirError(f"'{run_dir}' is not a run folder of mss-layout optimise (no {RUN_INFO})")
     try:
-        return json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise RunDirError(f"{path}: corrupted ({error}); the journal study.db may still be intact") from None
+        info = json.loads(path.read_text())
+        RunSettings(**info["settings"])
+        return info
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as error:
+        raise RunDirError(f"{path}: corrupted ({type(error).__name__}: {error}); the journal study.db may still be intact") from None
+
+
+def check_settings(settings: RunSettings, overrides: dict, experiment_path: Path, max_points: int) -> None:
+    """Refuse settings that would hang or exhaust the machine, naming the flag or the file's key."""
+
+    def refuse(key: str, problem: str, fix: str):
+        where = f"--{key} {overrides[key]}" if key in overrides else f"{experiment_path}: optimiser.{key}"
+        raise UsageError(f"{where}: {problem} ({fix})")
+
+    cores = os.cpu_count() or 1
+    if settings.workers > WORKERS_PER_CORE * cores:
+        refuse("workers", f"more than {WORKERS_PER_CORE} worker processes per core ({cores} cores here)",
+               f"use at most {WORKERS_PER_CORE * cores}")
+    if settings.seed > MAX_SEED:
+        refuse("seed", f"must be below 2^32 ({MAX_SEED + 1:,})", "choose a smaller seed")
+    if settings.method == "exhaustive" and settings.budget > max_points:
+        refuse("budget", f"an exhaustive grid of {settings.budget:,} layouts is more than --max-points {max_points:,}",
+               "lower the budget, or raise --max-points")
+    if settings.executor == "dask" and settings.scheduler not in (None, "local"):
+        from distributed.comm.addressing import parse_address
+
+        try:
+            parse_address(settings.scheduler)
+        except (ValueError, TypeError) as error:
+            raise UsageError(f"--scheduler '{settings.scheduler}': not a scheduler address ({error}); give tcp://HOST:PORT or 'local'") from None
+
+
+def resumed_settings(run_dir: Path, info: dict, file_settings: RunSettings, overrides: dict, storage: str | None, console: Console):
+    """(settings, storage) of a resume: those of run.json; a flag that differs is refused, except a
+    larger --budget (an extension, announced)."""
+    stored = RunSettings(**info["settings"])
+    settings = stored
+    for key, value in overrides.items():
+        old = getattr(stored, key)
+        if value == old or key not in RESUMABLE:
+            settings = dataclasses.replace(settings, **{key: value})
+        elif key == "budget" and value > old:
+            console.print(f"extending the run in {run_dir}: budget {old} -> {value}")
+            settings = dataclasses.replace(settings, budget=value)
+        else:
+            raise UsageError(
+                f"--{key} {value}: the run in {run_dir} was made with {key} {old} ({RUN_INFO}); "
+                f"resume without --{key} (or with --{key} {old}), or start a new RUN_DIR"
+                + (" (a larger --budget extends it)" if key == "budget" else "")
+            )
+    ignored = [f"{k} {getattr(file_settings, k)}" for k in RESUMABLE if k not in overrides and getattr(file_settings, k) != getattr(stored, k)]
+    if ignored:
+        kept = ", ".join(f"{k} {getattr(stored, k)}" for k in RESUMABLE if k not in overrides and getattr(file_settings, k) != getattr(stored, k))
+        console.print(f"resuming with the run's settings ({kept}), not the file's ({', '.join(ignored)})")
+    stored_storage = info.get("storage")
+    if storage is not None and storage != stored_storage:
+        raise UsageError(
+            f"--storage {storage}: the run in {run_dir} journals to {stored_storage or 'RUN_DIR/study.db'} ({RUN_INFO}); "
+            "resume without --storage, or start a new RUN_DIR"
+        )
+    if stored_storage is None:
+        journal = run_dir / "study.db"
+        if not journal.is_file() or journal.stat().st_size == 0:
+            state = "is empty (0 bytes)" if journal.is_file() else "is missing"
+            raise RunDirError(f"{journal}: the run's journal {state}, so the run cannot be resumed; restore it, or start a new RUN_DIR")
+    return settings, stored_storage
+
+
+@contextmanager
+def _undone_if_refused(run_dir: Path, before: set[str] | None, journal_empty):
+    """On a refusal while nothing is journaled, remove what this process added to RUN_DIR (all of
+    it if it created RUN_DIR): a refusal leaves the folder as it was."""
+    try:
+        yield
+    except (MssError, OSError, KeyboardInterrupt):
+        if journal_empty():
+            if before is None:
+                shutil.rmtree(run_dir, ignore_errors=True)
+            else:
+                for path in run_dir.iterdir():
+                    if path.name not in before:
+                        shutil.rmtree(path) if path.is_dir() else path.unlink(missing_ok=True)
+        raise
 
 
 def optimise(
     experiment_path: Path, run_dir: Path, overrides: dict, resume: bool, console: Console,
     record: bool = True, max_points: int = DEFAULT_MAX_POINTS, storage: str | None = None,
 ) -> Outcome:
-    """Run (or resume) the search; the outcome's result is what `optimise --json` prints."""
+    """Run (or resume) the search; the outcome's result is what `optimise --json` prints.
+
+    Ctrl-C at any moment ends it with status 130 and says how to resume."""
+    hint = f"mss-layout optimise {experiment_path} --out {run_dir} --resume"
+    try:
+        return _optimise(experiment_path, run_dir, overrides, resume, console, record, max_points, storage)
+    except KeyboardInterrupt:
+        if (run_dir / RUN_INFO).is_file():
+            print(f"mss-layout optimise: interrupted; the journal is intact. Resume with: {hint}", file=sys.stderr)
+        else:
+            print(f"mss-layout optimise: interrupted before the run started; run the command again: {hint}", file=sys.stderr)
+        return Outcome(130, {"run_dir": str(run_dir), "error": "interrupted", "resume": hint})
+
+
+def _optimise(experiment_path, run_dir, overrides, resume, console, record, max_points, storage) -> Outcome:
     experiment, scene = load_experiment(experiment_path)
     check_grid_size(scene.workspace, max_points, experiment.scene)
     settings = RunSettings(**(experiment.optimiser.model_dump() | overrides))
+    info = read_run_info(run_dir) if resume and (run_dir / RUN_INFO).is_file() else None
+    if info is not None:
+        settings, storage = resumed_settings(run_dir, info, settings, overrides, storage, console)
+    check_settings(settings, overrides, experiment_path, max_points)
+    if storage is not None:
+        check_storage_url(storage)
     run = Run(experiment, scene, settings)
-    prepare_run_dir(run_dir, resume)
-    journal = run.open_journal(run_dir, storage)
-    write_run_info(run_dir, experiment_path, experiment, settings, storage)
-    recorder = Recorder(run_dir / RECORDING_NAME, scene, run.space, experiment, name=run_dir.name) if record else None
-    already = {c.id for c in journal.candidates() if c.evaluated}
+    before = {p.name for p in run_dir.iterdir()} if run_dir.is_dir() else None
+    lock = prepare_run_dir(run_dir, resume)
     try:
-        with Counter(console, "optimise", settings.budget, "candidates", done=len(already)) as counter:
-            seen = set(already)
-
-            def on_finish(candidate, best):
-                if recorder is not None:
-                    recorder.on_finish(candidate, best)
-                if candidate.evaluated:
-                    seen.add(candidate.id)
-                volume = f"{best.volumes['feasible_m3']:.3f} m^3 (#{best.id})" if best else "-"
-                counter.update(len(seen), f"best {volume}")
-
-            run.on_finish = on_finish
-            candidates = run.execute()
-    except KeyboardInterrupt:
-        write_candidates_csv(run_dir / "candidates.csv", journal.candidates(), run.space.names)
-        print(f"mss-layout optimise: interrupted; the journal is intact. Resume with: mss-layout optimise {experiment_path} --out {run_dir} --resume", file=sys.stderr)
-        return Outcome(130, {"run_dir": str(run_dir), "error": "interrupted", "resume": f"mss-layout optimise {experiment_path} --out {run_dir} --resume"})
+        executor = None
+        with _undone_if_refused(run_dir, before, lambda: run.journal is None or not run.journal.candidates()):
+            journal = run.open_journal(run_dir, storage)
+            executor = make_executor(run.space, experiment, settings.workers, settings.executor, settings.scheduler)
+            if info is None or settings != RunSettings(**info["settings"]):
+                write_run_info(run_dir, experiment_path, experiment, settings, storage)
+        recorder = Recorder(run_dir / RECORDING_NAME, scene, run.space, experiment, name=run_dir.name) if record else None
+        try:
+            candidates = _search(run, executor, recorder, console)
+        except KeyboardInterrupt:
+            _write_csv_if_readable(run_dir, journal, run.space.names)
+            raise
+        finally:
+            if recorder is not None:
+                recorder.close()
+        return _finish(run, run_dir, candidates, console)
     finally:
-        if recorder is not None:
-            recorder.close()
+        lock.close()
+
+
+def _search(run: Run, executor, recorder, console: Console):
+    already = {c.id for c in run.journal.candidates() if c.evaluated}
+    with Counter(console, "optimise", run.settings.budget, "candidates", done=len(already)) as counter:
+        seen = set(already)
+
+        def on_finish(candidate, best):
+            if recorder is not None:
+                recorder.on_finish(candidate, best)
+            if candidate.evaluated:
+                seen.add(candidate.id)
+            volume = f"{best.volumes['feasible_m3']:.3f} m^3 (#{best.id})" if best else "-"
+            counter.update(len(seen), f"best {volume}")
+
+        run.on_finish = on_finish
+        return run.execute(executor)
+
+
+def _write_csv_if_readable(run_dir: Path, journal, axis_names) -> None:
+    """candidates.csv after an interrupt, if the journal answers (a query cut short may leave the
+    connection unusable; the journal itself is intact and a resume rewrites the CSV)."""
+    try:
+        write_candidates_csv(run_dir / "candidates.csv", journal.candidates(), axis_names)
+    except Exception:  # noqa: BLE001 - any failure here only postpones the CSV to the resume
+        pass
+
+
+def _finish(run: Run, run_dir: Path, candidates, console: Console) -> Outcome:
     write_candidates_csv(run_dir / "candidates.csv", candidates, run.space.names)
     best = best_candidate(candidates)
     evaluated = sum(c.evaluated for c in candidates)
@@ -101,9 +277,12 @@ def optimise(
         console.print("no candidate met the constraints; nothing written to best/")
         return Outcome(1, result | {"best": None})
     data = write_best(run_dir / "best", run.space.layout(best.values, baseline=best.id == 0), best, candidates[0])
+    ratio = data["improvement_ratio"]
+    baseline = data["baseline_volume_m3"]
+    versus = (f"baseline {baseline:.3f} m^3, {100 * (ratio - 1):+.1f}%" if ratio is not None
+              else "the baseline has no feasible volume" if baseline is not None else "the baseline has no volume")
     console.print(
-        f"best: candidate {best.id}, feasible {best.volumes['feasible_m3']:.3f} m^3 "
-        f"(baseline {data['baseline_volume_m3']:.3f} m^3, {100 * (data['improvement_ratio'] - 1):+.1f}%); "
+        f"best: candidate {best.id}, feasible {best.volumes['feasible_m3']:.3f} m^3 ({versus}); "
         f"{evaluated} evaluated, {len(candidates) - evaluated} rejected; wrote {run_dir}/"
     )
     best_result = {

@@ -39,14 +39,21 @@ class RunSettings:
     scheduler: str | None = None  # Dask scheduler address, or "local" for a LocalCluster
 
 
+def mesh_hashes(scene) -> dict[str, str]:
+    """{obstacle name: sha256 of its mesh file's bytes}: the geometry a run was made with."""
+    return {o.name: hashlib.sha256(Path(o.mesh).read_bytes()).hexdigest() for o in scene.obstacles if o.mesh is not None}
+
+
 def run_meta(experiment, settings: RunSettings, space: DesignSpace, optimiser: Optimiser) -> dict:
-    """What a resumed run must share with the journal: everything that shapes the proposals."""
+    """What a resumed run must share with the journal: everything that shapes the proposals,
+    the contents of every mesh included."""
     shaping = experiment.model_dump(mode="json", exclude={"optimiser"})
     shaping["scene_sha256"] = hashlib.sha256(Path(experiment.scene).read_bytes()).hexdigest()
     if experiment.paths:  # their rows, as read: a changed path file is another run
         shaping["required_paths_sha256"] = [hashlib.sha256(p.points.tobytes()).hexdigest() for p in experiment.paths]
     return {
         "experiment_sha256": hashlib.sha256(json.dumps(shaping, sort_keys=True).encode()).hexdigest(),
+        "meshes_sha256": mesh_hashes(space.scene),
         "axes": space.names,
         "method": settings.method,
         "seed": settings.seed,
@@ -118,14 +125,16 @@ class Run:
             evaluated += not candidate.status.startswith("rejected")
         return members
 
-    def execute(self) -> list[Candidate]:
-        """Run (or resume) to the end; return every candidate.
+    def execute(self, executor=None) -> list[Candidate]:
+        """Run (or resume) to the end on `executor` (default: as the settings say; closed at the
+        end either way); return every candidate.
 
         Other drivers may share the journal: a generation is journaled by whoever claims it, a
         candidate evaluated by whoever claims it, and a driver waits for the others' candidates
         (taking over those whose driver is gone) before it proposes the next generation.
         """
-        executor = make_executor(self.space, self.experiment, self.settings.workers, self.settings.executor, self.settings.scheduler)
+        if executor is None:
+            executor = make_executor(self.space, self.experiment, self.settings.workers, self.settings.executor, self.settings.scheduler)
         claims = Claims(self.journal.storage_url, STUDY_NAME)
         try:
             generation = 0

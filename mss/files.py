@@ -1,6 +1,8 @@
-"""Atomic file output: a reader, or a run killed mid-write, never sees half a file."""
+"""Atomic file output: a reader, or a run killed mid-write, never sees half a file or half a folder."""
 
 import os
+import shutil
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -17,3 +19,38 @@ def write_atomic(path, content: bytes) -> None:
 
 def write_text_atomic(path, text: str) -> None:
     write_atomic(path, text.encode("utf-8"))
+
+
+@contextmanager
+def staged_folder(target, last: tuple[str, ...] = ()):
+    """Build a folder's files in a temporary sibling, then swap them into `target`.
+
+    Yields the temporary folder. On success a new `target` is the renamed folder (one atomic
+    step); into an existing one each file is renamed over its namesake (files of `last` after
+    the others), and files already there that the build did not make are left alone. On any
+    failure (a full disk, Ctrl-C) the temporary folder is removed, and `target` and its missing
+    parents are as they were.
+    """
+    target = Path(target)
+    missing = target.parent
+    while not missing.parent.exists() and missing != missing.parent:
+        missing = missing.parent
+    created = None if missing.exists() else missing
+    staging = target.with_name(f".{target.name}.partial-{os.getpid()}")
+    try:
+        shutil.rmtree(staging, ignore_errors=True)
+        staging.mkdir(parents=True)
+        yield staging
+        if not target.exists():
+            os.replace(staging, target)
+            return
+        files = sorted(p.relative_to(staging) for p in staging.rglob("*") if not p.is_dir())
+        for relative in sorted(files, key=lambda r: str(r) in last):
+            (target / relative).parent.mkdir(parents=True, exist_ok=True)
+            os.replace(staging / relative, target / relative)
+    except BaseException:
+        if created is not None:
+            shutil.rmtree(created, ignore_errors=True)
+        raise
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)

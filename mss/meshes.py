@@ -23,6 +23,7 @@ from .errors import SceneError
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
 MIN_FACE_AREA = 1e-12  # m^2 (after scaling): smaller faces are degenerate
+MIN_EXTENT = 1e-3  # m (after scaling): a smaller obstacle is a wrong scale, not a lab object
 
 
 class MeshStructures:
@@ -74,6 +75,8 @@ def load_mesh_body(path: Path, scale: float, file, key: str) -> MeshBody:
     if not path.is_file():
         raise SceneError(file, key, "mesh file not found", "check the path, relative to the scene file")
     stat = path.stat()
+    if stat.st_size == 0:
+        raise SceneError(file, key, "mesh file is empty (0 bytes)", "re-export it with geometry")
     return _load_cached(str(path), float(scale), stat.st_mtime_ns, stat.st_size, str(file), key)
 
 
@@ -81,16 +84,24 @@ def load_mesh_body(path: Path, scale: float, file, key: str) -> MeshBody:
 def _load_cached(path: str, scale: float, _mtime_ns: int, _size: int, file: str, key: str):
     try:
         mesh = trimesh.load_mesh(path, process=False)  # processing would drop NaN vertices silently
+    except OSError as exc:
+        raise SceneError(file, key, f"mesh cannot be read ({exc.strerror})", "check its permissions") from None
     except Exception as exc:  # trimesh raises many kinds; all mean "unreadable"
-        raise SceneError(file, key, f"mesh cannot be read: {exc}", "re-export it") from None
+        first_line = (str(exc).splitlines() or [type(exc).__name__])[0][:160]
+        raise SceneError(file, key, f"mesh cannot be read: {first_line}", "re-export it") from None
     if isinstance(mesh, trimesh.Scene):
         mesh = mesh.to_geometry() if mesh.geometry else trimesh.Trimesh()
     if len(mesh.faces) == 0:
-        raise SceneError(file, key, "mesh is empty (no faces)", "re-export it with geometry")
+        kind = Path(path).suffix.upper().lstrip(".")
+        raise SceneError(file, key, f"no triangles could be read: not a valid {kind} file (corrupt, or another format)", "re-export it")
     if not np.isfinite(mesh.vertices).all():
         raise SceneError(file, key, "mesh has NaN or infinite vertices", "repair it")
     mesh.process()  # merge duplicate vertices so that edges are shared
     mesh.apply_scale(scale)
+    extent = float(np.ptp(mesh.vertices, axis=0).max())
+    if extent < MIN_EXTENT:
+        raise SceneError(file, key, f"mesh is {extent:.3g} m across at scale {scale:g}, smaller than {MIN_EXTENT * 1000:g} mm",
+                         "check its scale (0.001 for a CAD export in millimetres)")
     if (mesh.area_faces < MIN_FACE_AREA).any():
         count = int((mesh.area_faces < MIN_FACE_AREA).sum())
         raise SceneError(file, key, f"mesh has {count} zero-area faces", "repair it (e.g. merge vertices)")

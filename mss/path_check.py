@@ -102,9 +102,15 @@ def read_path_csv(path) -> PathInput:
         raise PathFileError(path, "", "file not found", "check the path")
     try:
         text = path.read_text(encoding="utf-8-sig")
+    except OSError as problem:
+        raise PathFileError(path, "", f"cannot be read ({problem.strerror})", "check its permissions") from None
     except UnicodeDecodeError:
         raise PathFileError(path, "", "not a UTF-8 text file", "give a CSV file with a header x,y,z") from None
-    rows = [(number, row) for number, row in enumerate(csv.reader(text.splitlines()), start=1) if any(c.strip() for c in row)]
+    reader = csv.reader(text.splitlines())
+    try:
+        rows = [(number, row) for number, row in enumerate(reader, start=1) if any(c.strip() for c in row)]
+    except csv.Error as problem:
+        raise PathFileError(path, f"line {reader.line_num}", f"not a readable CSV row ({problem})", "give one position per row: x,y,z") from None
     if not rows:
         raise PathFileError(path, "", "file is empty", "write a header x,y,z and at least two rows")
     header_line, header = rows[0]

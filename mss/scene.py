@@ -21,7 +21,7 @@ from .files import write_text_atomic
 from .geometry import pose_matrix
 from .meshes import load_mesh
 from .shapes import SHAPES, Shape, shape_kind, shape_of
-from .validation import FileModel, Real, read_yaml_mapping, validate
+from .validation import FileModel, Name, Real, read_yaml_mapping, validate
 
 Positive = Annotated[float, Field(strict=True, gt=0)]
 Vec3 = tuple[Real, Real, Real]
@@ -30,7 +30,7 @@ Vec3 = tuple[Real, Real, Real]
 class Pulley(FileModel):
     """A cable exit point in the lab frame [m]."""
 
-    name: str
+    name: Name
     position: Vec3
 
 
@@ -138,7 +138,7 @@ class Obstacle(FileModel):
     Primitives are centred on the pose origin; a cylinder's axis is its local z.
     """
 
-    name: str
+    name: Name
     mesh: Path | None = None
     scale: Positive | None = None
     box: tuple[Positive, Positive, Positive] | None = None
@@ -187,10 +187,11 @@ class Scene(FileModel):
     workspace: Workspace
     obstacles: list[Obstacle] = []
 
-    @model_validator(mode="after")
-    def _unique_obstacles(self):
-        _require_unique([o.name for o in self.obstacles], "obstacles")
-        return self
+    @field_validator("obstacles")
+    @classmethod
+    def _unique_obstacles(cls, obstacles):
+        _require_unique([o.name for o in obstacles], "obstacles")
+        return obstacles
 
     def obstacle(self, name: str) -> Obstacle:
         for obstacle in self.obstacles:
@@ -238,12 +239,23 @@ def load_scene(path) -> Scene:
             written_meshes[index] = obstacle["mesh"]
             obstacle["mesh"] = _resolve_mesh_path(path, obstacle["mesh"], f"obstacles[{index}].mesh")
     scene = validate(Scene, raw, path, SceneError)
+    _check_sizes(scene, path)
     for index, obstacle in enumerate(scene.obstacles):
         if obstacle.mesh is not None:
             key = f"obstacles[{index}] ({obstacle.name}).mesh '{written_meshes[index]}'"
             load_mesh(obstacle.mesh, obstacle.scale or 1.0, path, key)
     _warn_if_unusual(scene, path)
     return scene
+
+
+def _check_sizes(scene: Scene, path: Path) -> None:
+    """Refuse a cable, platform or rod thicker than the workspace is long (a unit slip, not a lab)."""
+    diagonal = float(np.linalg.norm(np.subtract(scene.workspace.max, scene.workspace.min)))
+    for key in ("cable_diameter", "platform_diameter", "coupling_diameter"):
+        value = getattr(scene.mss, key)
+        if value is not None and value > diagonal:
+            raise SceneError(path, f"mss.{key}", f"{value:g} m is larger than the workspace ({diagonal:.3g} m across)",
+                             "give it in metres, e.g. 0.02")
 
 
 class SceneWarning(UserWarning):
@@ -272,7 +284,10 @@ def _warn_if_unusual(scene: Scene, path: Path) -> None:
 def _resolve_mesh_path(scene_path: Path, written: str, key: str) -> str:
     if not written.strip():
         raise SceneError(scene_path, key, "mesh path is empty", "name an STL, OBJ or PLY file")
-    return str((scene_path.parent / written).resolve())
+    try:
+        return str((scene_path.parent / written).resolve())
+    except (RuntimeError, OSError):  # Python 3.11 raises RuntimeError on a symlink loop
+        raise SceneError(scene_path, f"{key} '{written}'", "mesh path is a symlink loop", "point it at a mesh file") from None
 
 
 def save_scene(scene: Scene, path) -> None:

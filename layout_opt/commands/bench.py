@@ -8,6 +8,8 @@ from pathlib import Path
 
 from rich.console import Console
 
+from mss.grid import DEFAULT_MAX_POINTS, check_grid_size
+
 from ..errors import UsageError
 
 REPO = Path(__file__).resolve().parents[2]
@@ -22,6 +24,7 @@ def register(sub):
     p.add_argument("--no-scaling", action="store_true", help="skip the scaling table (10^3 .. 10^6 points, 10^2 .. 10^5 triangles)")
     p.add_argument("--repeats", type=int, default=20, metavar="N", help="warm calls per timing; the minimum is reported (default 20)")
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the figures to FILE")
+    p.add_argument("--max-points", type=int, default=DEFAULT_MAX_POINTS, help=f"refuse larger grids (default {DEFAULT_MAX_POINTS:,})")
     p.set_defaults(run=run)
 
 
@@ -32,13 +35,18 @@ def run(args, console: Console) -> int:
 
     if args.repeats < 1:
         raise UsageError(f"--repeats: must be at least 1, got {args.repeats}")
+    if args.max_points < 1:
+        raise UsageError(f"--max-points: must be at least 1, got {args.max_points}")
+    if args.json is not None and (args.json.is_dir() or not args.json.parent.is_dir()):
+        raise UsageError(f"--json: '{args.json}' must be a file path in an existing folder (not a folder)")
     if not BENCH_SCRIPT.is_file():
         raise UsageError(f"the benchmark script {BENCH_SCRIPT} is missing: run bench from a checkout of the repository")
-    load_scene(args.scene)  # refuse a bad scene in one line before timing anything
+    scene = load_scene(args.scene)  # refuse a bad scene in one line before timing anything
+    check_grid_size(scene.workspace, args.max_points, args.scene)
     spec = importlib.util.spec_from_file_location("bench_evaluator", BENCH_SCRIPT)
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
-    argv = [str(args.scene), "--repeats", str(args.repeats)]
+    argv = [str(args.scene), "--repeats", str(args.repeats), "--max-points", str(args.max_points)]
     argv += ["--quick"] if args.quick else []
     argv += ["--no-scaling"] if args.no_scaling else []
     argv += ["--json", str(args.json)] if args.json else []

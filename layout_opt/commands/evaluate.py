@@ -1,10 +1,12 @@
 """`mss-layout evaluate`: feasibility maps of one scene (summary, maps.npz, STL maps)."""
 
+import math
 from pathlib import Path
 
 from rich.console import Console
 from rich.table import Table
 
+from mss.files import staged_folder
 from mss.grid import DEFAULT_MAX_POINTS, check_grid_size
 
 from ..errors import UsageError
@@ -34,15 +36,21 @@ def run(args, console: Console) -> Outcome:
     from ..outputs import summary, write_evaluation
     from ..progress import stage_progress
 
-    if not (args.inflate >= 0):
-        raise UsageError(f"--inflate: must be a length >= 0 in metres, got {args.inflate}")
+    if not (0 <= args.inflate < math.inf):
+        raise UsageError(f"--inflate: must be a finite length >= 0 in metres, got {args.inflate}")
+    if args.max_points < 1:
+        raise UsageError(f"--max-points: must be at least 1, got {args.max_points}")
     if args.collision_map == "exact" and args.inflate > 0:
         raise UsageError("--inflate: applies to grid maps only; with --collision-map exact leave it at 0")
     if args.rrd is not None and (args.rrd.is_dir() or args.rrd.suffix != ".rrd"):
         raise UsageError(f"--rrd: '{args.rrd}' must be a file path ending in .rrd (not a folder)")
     scene = load_scene(args.scene)
     check_grid_size(scene.workspace, args.max_points, args.scene)
-    _prepare_folder(args.out)
+    extent = max(high - low for low, high in zip(scene.workspace.min, scene.workspace.max))
+    if args.inflate > extent:
+        raise UsageError(f"--inflate: {args.inflate:g} m is more than the workspace is long ({extent:g} m); give a margin of a few cm")
+    if args.out.exists() and not args.out.is_dir():
+        raise UsageError(f"--out: '{args.out}' exists and is not a folder; choose another path")
     with stage_progress(console, enabled=args.method == "reference") as progress:
         maps = evaluate(scene, args.method, progress=progress)
     exact = None
@@ -52,9 +60,10 @@ def run(args, console: Console) -> Outcome:
         exact = exact_collision_map(scene)
         maps.timings["exact_collision_map"] = sum(exact.timings.values())
     data = summary(maps, scene.name, args.scene, args.method, exact_volume=None if exact is None else exact.volume)
-    timings = write_evaluation(
-        args.out, maps, data, args.inflate, scene.mss.coupling_offset, collision_mesh=None if exact is None else exact.mesh
-    )
+    with staged_folder(args.out) as staging:  # a failure or Ctrl-C leaves --out as it was
+        timings = write_evaluation(
+            staging, maps, data, args.inflate, scene.mss.coupling_offset, collision_mesh=None if exact is None else exact.mesh
+        )
     _print_volumes(console, data, timings, args.out)
     if args.rrd is not None:
         from ..recording import record_scene
@@ -64,12 +73,6 @@ def run(args, console: Console) -> Outcome:
         console.print(f"wrote {args.rrd} (open with: rerun {args.rrd})")
     written = sorted(p.name for p in args.out.iterdir() if p.is_file())
     return Outcome(0, {"out": str(args.out), "files": written, "rrd": None if args.rrd is None else str(args.rrd), "summary": data, "seconds": timings})
-
-
-def _prepare_folder(folder: Path) -> None:
-    if folder.exists() and not folder.is_dir():
-        raise UsageError(f"--out: '{folder}' exists and is not a folder; choose another path")
-    folder.mkdir(parents=True, exist_ok=True)
 
 
 def _print_volumes(console: Console, data: dict, timings: dict, out: Path) -> None:

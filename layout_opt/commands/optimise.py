@@ -37,6 +37,8 @@ def run(args, console: Console):
             raise UsageError(f"--{flag}: must be at least 1, got {value}")
     if args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed: must be >= 0, got {args.seed}")
+    if args.max_points < 1:
+        raise UsageError(f"--max-points: must be at least 1, got {args.max_points}")
     if args.scheduler is not None and args.executor != "dask":
         raise UsageError("--scheduler: only with --executor dask")
     overrides = {k: getattr(args, k) for k in ("budget", "workers", "seed", "method", "executor", "scheduler") if getattr(args, k) is not None}

@@ -108,7 +108,8 @@ def test_run_dir_rules(tmp_path, experiment_file, capsys):
     assert len(list(csv.DictReader((run_dir / "candidates.csv").open()))) >= 5
     assert main(["optimise", str(experiment_file), "--out", str(tmp_path / "fresh"), "--budget", "2", "--resume"]) == 0
     assert main(["optimise", str(experiment_file), "--out", str(run_dir), "--budget", "5", "--resume", "--seed", "9"]) == 2
-    assert "belongs to another run (differs in: seed)" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--seed 9: the run in" in err and "was made with seed 3 (run.json)" in err
     foreign = tmp_path / "foreign"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("mine")
