@@ -24,13 +24,13 @@ POOL_RESTARTS = 3  # new pools after a worker died, per batch of candidates, bef
 ORPHAN_CHECK_S = 1.0  # s between a worker's looks at whether its driver still lives
 
 
-def _start_worker(space, experiment) -> None:
+def _start_worker(space, experiment, driver: int) -> None:
     """Worker start-up: Ctrl-C is the driver's to handle (it stops the pool and says how to resume);
     a worker exits when its driver is gone."""
     global _worker_context
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _worker_context = (space, experiment, Evaluator())
-    threading.Thread(target=_exit_when_orphaned, args=(os.getppid(),), daemon=True).start()
+    threading.Thread(target=_exit_when_orphaned, args=(driver,), daemon=True).start()
 
 
 def _exit_when_orphaned(driver: int) -> None:
@@ -67,14 +67,14 @@ class PoolExecutor:
     one of them dies."""
 
     def __init__(self, space, experiment, workers: int):
-        self._start = lambda: ProcessPoolExecutor(max_workers=workers, initializer=_start_worker, initargs=(space, experiment))
+        self._start = lambda: ProcessPoolExecutor(max_workers=workers, initializer=_start_worker, initargs=(space, experiment, os.getpid()))
         self.pool = self._start()
 
     def run(self, tasks):
         owed = dict(tasks)
         for _ in range(POOL_RESTARTS + 1):
-            futures = {self.pool.submit(_assess, candidate_id, values): candidate_id for candidate_id, values in owed.items()}
             try:
+                futures = {self.pool.submit(_assess, candidate_id, values): candidate_id for candidate_id, values in owed.items()}
                 pending = set(futures)
                 while pending:
                     done, pending = wait(pending, return_when=FIRST_COMPLETED)

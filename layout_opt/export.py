@@ -14,7 +14,9 @@ writes, for one evaluated candidate, into a folder:
     summary.json          the `evaluate` summary of the bundled scene.yaml
     bundle.json           what the export wrote (so that a later export can replace it cleanly)
 
-Every file is written atomically. Exporting again into the same folder replaces the bundle:
+The bundle is built whole in a temporary folder beside the target and then swapped in (its
+bundle.json last), so an export that fails or is interrupted leaves the folder as it was.
+Exporting again into the same folder replaces the bundle:
 files a previous export wrote (as listed in its bundle.json) that the new one does not write
 are removed; nothing else in the folder is touched. A non-empty folder that holds no bundle is
 refused, as is everything else that is wrong, before the folder is created.
@@ -27,10 +29,11 @@ from pathlib import Path
 
 import numpy as np
 import optuna
+import sqlalchemy
 
 from mss.conditions import map_sets, reported, volume_labels
 from mss.evaluate import Evaluator, evaluate
-from mss.files import write_atomic, write_text_atomic
+from mss.files import staged_folder, write_atomic, write_text_atomic
 from mss.lab_files import lab_urdf, planning_scene_text
 from mss.maps import map_meshes, write_stl
 from mss.scene import Scene, load_scene, save_scene
@@ -40,7 +43,7 @@ from .design_space import DesignSpace
 from .errors import RunDirError, UsageError
 from .experiment import load_experiment
 from .floorplan import MOVE_TOLERANCE, floorplan_png
-from .journal import STUDY_NAME, Candidate, Journal, default_storage, describe_difference
+from .journal import STUDY_NAME, Candidate, Journal, default_storage, describe_difference, read_only_url
 from .objective import objective_volumes
 from .optimise import read_run_info
 from .outputs import json_bytes, summary
@@ -98,14 +101,18 @@ def open_run(run_dir) -> RunView:
     run = Run(experiment, scene, settings)  # as optimise builds it: the same space and optimiser, so the same meta
     space = run.space
     meta = run_meta(experiment, settings, space, run.optimiser)
-    storage = info.get("storage") or default_storage(run_dir)
+    storage = read_only_url(info.get("storage") or default_storage(run_dir))  # works in a read-only RUN_DIR
     stored = _stored_meta(run_dir, storage)
     if stored != meta:
         raise RunDirError(
             f"{run_dir}: the experiment {experiment_path}, its scene or a mesh changed since this run "
             f"(changed: {describe_difference(stored, meta)}); export needs them as they were when the run was made"
         )
-    candidates = Journal(storage, meta).candidates()
+    try:
+        candidates = Journal(storage, meta, read_only=True).candidates()
+    except sqlalchemy.exc.SQLAlchemyError as error:  # e.g. a damaged page past the study's header
+        first_line = (str(error).splitlines() or [type(error).__name__])[0]
+        raise RunDirError(f"{run_dir}/study.db: the journal cannot be read ({first_line[:160]}); restore it from a copy") from None
     return RunView(run_dir, experiment_path, experiment, scene, space, settings, candidates)
 
 
@@ -199,44 +206,43 @@ def export_bundle(view: RunView, candidate: Candidate, out) -> ExportResult:
     out = Path(out)
     previous = check_out_folder(out)
     layout = view.layout(candidate)
-    bundled, mesh_sources = _bundle_meshes(layout, out)
-    stems = [*map_sets(), *(f"{stem}_E" for stem in map_sets())]
-    files = ["scene.yaml", *mesh_sources, "mss.urdf", *LAB_FILES, *(f"{stem}.stl" for stem in stems), "floorplan.png", "report.md", "summary.json", MANIFEST]
+    with staged_folder(out, last=(MANIFEST,)) as staging:  # built whole beside --out, then swapped in
+        bundled, mesh_sources = _bundle_meshes(layout, staging)
+        stems = [*map_sets(), *(f"{stem}_E" for stem in map_sets())]
+        files = ["scene.yaml", *mesh_sources, "mss.urdf", *LAB_FILES, *(f"{stem}.stl" for stem in stems), "floorplan.png", "report.md", "summary.json", MANIFEST]
+        if mesh_sources:
+            (staging / MESH_FOLDER).mkdir()
+        for name, source in mesh_sources.items():
+            write_atomic(staging / name, source.read_bytes())
+        scene_path = staging / "scene.yaml"
+        save_scene(bundled, scene_path)
+        scene = load_scene(scene_path)
+        maps = evaluate(scene)
+        data = summary(maps, scene.name, scene_path, "fast")
+        data["run"] = {"run_dir": str(view.run_dir.resolve()), "experiment": str(view.experiment_path), "candidate": candidate.id}
+        write_atomic(staging / "summary.json", json_bytes(data))
+        write_text_atomic(staging / "mss.urdf", build_urdf(scene))
+        stl_maps = map_meshes(maps, coupling_offset=scene.mss.coupling_offset)
+        for stem, mesh in stl_maps.items():
+            write_stl(mesh, staging / f"{stem}.stl")
+        write_lab_files(staging, scene, stl_maps)
 
-    out.mkdir(parents=True, exist_ok=True)
-    _write_manifest(out, view, candidate, sorted(set(files) | set(previous)))  # a crash from here on leaves nothing unlisted
-    if mesh_sources:
-        (out / MESH_FOLDER).mkdir(exist_ok=True)
-    for name, source in mesh_sources.items():
-        write_atomic(out / name, source.read_bytes())
-    scene_path = out / "scene.yaml"
-    save_scene(bundled, scene_path)
-    scene = load_scene(scene_path)
-    maps = evaluate(scene)
-    data = summary(maps, scene.name, scene_path, "fast")
-    data["run"] = {"run_dir": str(view.run_dir.resolve()), "experiment": str(view.experiment_path), "candidate": candidate.id}
-    write_atomic(out / "summary.json", json_bytes(data))
-    write_text_atomic(out / "mss.urdf", build_urdf(scene))
-    stl_maps = map_meshes(maps, coupling_offset=scene.mss.coupling_offset)
-    for stem, mesh in stl_maps.items():
-        write_stl(mesh, out / f"{stem}.stl")
-    write_lab_files(out, scene, stl_maps)
-
-    baseline_maps = Evaluator().evaluate(view.scene)
-    before, after = baseline_maps.volumes, maps.volumes
-    recorded = objective_volumes(maps, view.experiment.objective.region)
-    reproduces = all(recorded[k] == candidate.volumes.get(k) for k in recorded)
-    changes = describe_changes(view.scene, scene)
-    box = maps.grid.box_volume
-    title = f"{scene.name}: candidate {candidate.id} of run {view.run_dir.resolve().name}"
-    subtitle = (
-        f"feasible {before['feasible']:.2f} \u2192 {after['feasible']:.2f} m\u00b3 "
-        f"({before['feasible'] / box:.1%} \u2192 {after['feasible'] / box:.1%} of the {box:.2f} m\u00b3 workspace)\n"
-        + ", ".join(f"{c.words} {before[c.set_name]:.2f} \u2192 {after[c.set_name]:.2f} m\u00b3" for c in reported())
-    )
-    write_atomic(out / "floorplan.png", floorplan_png(view.scene, scene, maps, title, subtitle))
-    report = report_markdown(view, candidate, scene, before, after, changes, reproduces, recorded, box, list(mesh_sources))
-    write_text_atomic(out / "report.md", report)
+        baseline_maps = Evaluator().evaluate(view.scene)
+        before, after = baseline_maps.volumes, maps.volumes
+        recorded = objective_volumes(maps, view.experiment.objective.region)
+        reproduces = all(recorded[k] == candidate.volumes.get(k) for k in recorded)
+        changes = describe_changes(view.scene, scene)
+        box = maps.grid.box_volume
+        title = f"{scene.name}: candidate {candidate.id} of run {view.run_dir.resolve().name}"
+        subtitle = (
+            f"feasible {before['feasible']:.2f} \u2192 {after['feasible']:.2f} m\u00b3 "
+            f"({before['feasible'] / box:.1%} \u2192 {after['feasible'] / box:.1%} of the {box:.2f} m\u00b3 workspace)\n"
+            + ", ".join(f"{c.words} {before[c.set_name]:.2f} \u2192 {after[c.set_name]:.2f} m\u00b3" for c in reported())
+        )
+        write_atomic(staging / "floorplan.png", floorplan_png(view.scene, scene, maps, title, subtitle))
+        report = report_markdown(view, candidate, scene, before, after, changes, reproduces, recorded, box, list(mesh_sources))
+        write_text_atomic(staging / "report.md", report)
+        _write_manifest(staging, view, candidate, sorted(set(files) | set(previous)))  # last in: nothing unlisted
 
     for stale in sorted(set(previous) - set(files)):
         path = out / stale
@@ -245,7 +251,8 @@ def export_bundle(view: RunView, candidate: Candidate, out) -> ExportResult:
     meshes = out / MESH_FOLDER
     if meshes.is_dir() and not any(meshes.iterdir()):
         meshes.rmdir()
-    _write_manifest(out, view, candidate, files)
+    if set(previous) - set(files):
+        _write_manifest(out, view, candidate, files)
     return ExportResult(out, candidate, files, before, after, reproduces, changes)
 
 

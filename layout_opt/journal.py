@@ -10,6 +10,7 @@ and the proposals still owed an evaluation, so a run killed at any moment resume
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from urllib.parse import quote
 
 import optuna
 import sqlalchemy
@@ -84,6 +85,15 @@ def _refuse_foreign_database(engine, storage_url: str) -> None:
         raise RunDirError(f"{storage_url}: a database of another program (tables: {shown}), not an mss-layout journal; use a new RUN_DIR or --storage")
 
 
+def read_only_url(storage_url: str) -> str:
+    """`storage_url` opened read-only where the database allows it (SQLite: mode=ro), so that a
+    reader (export) works in a read-only RUN_DIR and can never change the journal."""
+    prefix = "sqlite:///"
+    if not storage_url.startswith(prefix) or storage_url.startswith(prefix + "file:"):
+        return storage_url
+    return f"{prefix}file:{quote(storage_url[len(prefix):])}?mode=ro&uri=true"
+
+
 def default_storage(run_dir: Path) -> str:
     """The journal's URL when none is given: SQLite in RUN_DIR/study.db."""
     return f"sqlite:///{Path(run_dir).resolve() / 'study.db'}"
@@ -92,28 +102,30 @@ def default_storage(run_dir: Path) -> str:
 class Journal:
     """Reads and appends candidates of one run; `meta` identifies the run's experiment."""
 
-    def __init__(self, storage_url: str, meta: dict):
+    def __init__(self, storage_url: str, meta: dict, read_only: bool = False):
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         for attempt in range(OPEN_ATTEMPTS):
             try:
-                stored = self._open(storage_url)
+                stored = self._open(storage_url, read_only)
                 break
-            except (sqlalchemy.exc.SQLAlchemyError, RuntimeError, ValueError) as error:
+            except (sqlalchemy.exc.SQLAlchemyError, RuntimeError, ValueError, KeyError) as error:
                 racing = isinstance(error, sqlalchemy.exc.IntegrityError) or "already exists" in str(error)
                 if racing and attempt < OPEN_ATTEMPTS - 1:  # another driver created the schema at the same moment
                     time.sleep(0.2 * (attempt + 1))
                     continue
-                first_line = str(error).splitlines()[0]
+                first_line = (str(error).splitlines() or [type(error).__name__])[0]
                 raise RunDirError(f"{storage_url}: not a readable mss-layout journal ({first_line}); use a new RUN_DIR") from None
         if stored is None:
+            if read_only:
+                raise RunDirError(f"{storage_url}: the journal names no run (no meta); it was not written by mss-layout optimise")
             self.study.set_user_attr("meta", meta)
         elif stored != meta:
             raise RunDirError(f"{storage_url}: the journal belongs to another run (changed: {describe_difference(stored, meta)}); use a new RUN_DIR")
         self.axis_names = meta["axes"]
         self.storage_url = storage_url
 
-    def _open(self, storage_url: str):
-        """Open (or create) the study; return the meta it holds (None if new)."""
+    def _open(self, storage_url: str, read_only: bool = False):
+        """Open (or create, unless `read_only`) the study; return the meta it holds (None if new)."""
         sqlite = storage_url.startswith("sqlite")
         engine = {"connect_args": {"timeout": 60}} if sqlite else {}
         probe = sqlalchemy.create_engine(storage_url, **engine)
@@ -125,7 +137,10 @@ class Journal:
         names = optuna.get_all_study_names(self.storage)
         if names and STUDY_NAME not in names:
             raise RunDirError(f"{storage_url}: holds other Optuna studies ({', '.join(names)}), not an mss-layout run; use a new RUN_DIR")
-        self.study = optuna.create_study(storage=self.storage, study_name=STUDY_NAME, direction="maximize", load_if_exists=True)
+        if read_only:
+            self.study = optuna.load_study(storage=self.storage, study_name=STUDY_NAME)
+        else:
+            self.study = optuna.create_study(storage=self.storage, study_name=STUDY_NAME, direction="maximize", load_if_exists=True)
         return self.study.user_attrs.get("meta")
 
     @classmethod

@@ -129,10 +129,14 @@ def check_settings(settings: RunSettings, overrides: dict, experiment_path: Path
         refuse("budget", f"an exhaustive grid of {settings.budget:,} layouts is more than --max-points {max_points:,}",
                "lower the budget, or raise --max-points")
     if settings.executor == "dask" and settings.scheduler not in (None, "local"):
-        from distributed.comm.addressing import parse_address
+        from distributed.comm.addressing import parse_address, parse_host_port
+        from distributed.comm.registry import get_backend
 
         try:
-            parse_address(settings.scheduler)
+            scheme, location = parse_address(settings.scheduler)
+            get_backend(scheme)
+            if scheme in ("tcp", "tls", "ws", "wss"):
+                parse_host_port(location)
         except (ValueError, TypeError) as error:
             raise UsageError(f"--scheduler '{settings.scheduler}': not a scheduler address ({error}); give tcp://HOST:PORT or 'local'") from None
 
@@ -277,10 +281,13 @@ def _finish(run: Run, run_dir: Path, candidates, console: Console) -> Outcome:
         console.print("no candidate met the constraints; nothing written to best/")
         return Outcome(1, result | {"best": None})
     data = write_best(run_dir / "best", run.space.layout(best.values, baseline=best.id == 0), best, candidates[0])
-    ratio = data["improvement_ratio"]
-    baseline = data["baseline_volume_m3"]
-    versus = (f"baseline {baseline:.3f} m^3, {100 * (ratio - 1):+.1f}%" if ratio is not None
-              else "the baseline has no feasible volume" if baseline is not None else "the baseline has no volume")
+    ratio, baseline = data["improvement_ratio"], data["baseline_volume_m3"]
+    if ratio is not None:
+        versus = f"baseline {baseline:.3f} m^3, {100 * (ratio - 1):+.1f}%"
+    elif baseline is not None:
+        versus = "the baseline has no feasible volume"
+    else:
+        versus = f"the baseline is {candidates[0].status}, so it has no volume"
     console.print(
         f"best: candidate {best.id}, feasible {best.volumes['feasible_m3']:.3f} m^3 ({versus}); "
         f"{evaluated} evaluated, {len(candidates) - evaluated} rejected; wrote {run_dir}/"

@@ -5,7 +5,7 @@ import io
 from pathlib import Path
 
 from mss.evaluate import evaluate
-from mss.files import write_atomic, write_text_atomic
+from mss.files import staged_folder, write_atomic, write_text_atomic
 from mss.scene import load_scene, save_scene
 
 from .journal import VOLUME_KEYS, Candidate
@@ -27,16 +27,16 @@ def write_candidates_csv(path: Path, candidates: list[Candidate], axis_names: li
 
 def write_best(folder: Path, layout, best: Candidate, baseline: Candidate) -> dict:
     """best/scene.yaml (a full scene) and best/summary.json (its evaluate summary, as loaded)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    scene_path = folder / "scene.yaml"
-    save_scene(layout, scene_path)
-    reloaded = load_scene(scene_path)
-    data = summary(evaluate(reloaded), reloaded.name, scene_path, "fast")
-    baseline_volume = baseline.volumes.get("feasible_m3")
-    best_volume = best.volumes["feasible_m3"]
-    data["candidate"] = best.id
-    data["baseline_volume_m3"] = baseline_volume
-    data["improvement_m3"] = best_volume - baseline_volume if baseline_volume is not None else None
-    data["improvement_ratio"] = best_volume / baseline_volume if baseline_volume else None
-    write_atomic(folder / "summary.json", json_bytes(data))
+    with staged_folder(folder) as staging:  # the scene and its summary are swapped in together
+        scene_path = staging / "scene.yaml"
+        save_scene(layout, scene_path)
+        reloaded = load_scene(scene_path)
+        data = summary(evaluate(reloaded), reloaded.name, scene_path, "fast")
+        baseline_volume = baseline.volumes.get("feasible_m3")
+        best_volume = best.volumes["feasible_m3"]
+        data["candidate"] = best.id
+        data["baseline_volume_m3"] = baseline_volume
+        data["improvement_m3"] = best_volume - baseline_volume if baseline_volume is not None else None
+        data["improvement_ratio"] = best_volume / baseline_volume if baseline_volume else None
+        write_atomic(staging / "summary.json", json_bytes(data))
     return data

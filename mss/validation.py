@@ -102,9 +102,12 @@ def describe(failure: ValidationError, raw, model: type[BaseModel]) -> tuple[str
     A misspelt key is both unknown and, under its right name, missing: the unknown one names it.
     """
     errors = sorted(failure.errors(), key=lambda e: e["type"] != "extra_forbidden")
-    first = errors[0]
+    first, key = errors[0], key_path(list(errors[0]["loc"]), raw)
+    for other in errors[1:]:  # of a union's branches, the one that went deepest into the value says most
+        other_key = key_path(list(other["loc"]), raw)
+        if other_key.startswith((key + "[", key + ".")):
+            first, key = other, other_key
     loc = list(first["loc"])
-    key = key_path(loc, raw)
     problem = first["msg"].removeprefix("Value error, ")
     fix = ""
     if first["type"] in ("float_type", "int_type", "float_parsing") and isinstance(first.get("input"), str):

@@ -48,3 +48,18 @@ def write_scene(folder: Path, data: dict | None = None, text: str | None = None)
     path = folder / "scene.yaml"
     path.write_text(text if text is not None else yaml.safe_dump(data or scene_dict(), sort_keys=False))
     return path
+
+
+def folder_digest(*folders: Path) -> dict[str, str | None]:
+    """{path: sha256 of its bytes (None for a folder)} of everything under `folders`: equal
+    digests before and after a refusal prove it wrote, moved and removed nothing."""
+    import hashlib
+
+    digest = {}
+    for folder in folders:
+        for path in sorted(Path(folder).rglob("*")) if Path(folder).exists() else []:
+            if path.is_symlink():
+                digest[str(path)] = f"-> {path.readlink()}"
+            else:
+                digest[str(path)] = None if path.is_dir() else hashlib.sha256(path.read_bytes()).hexdigest()
+    return digest

@@ -4,12 +4,16 @@ Scene-key refusals are in tests/mss/test_scene.py and tests/layout_opt/test_eval
 experiment refusals in tests/layout_opt/test_experiment.py; here the rest of the catalogue.
 """
 
+import sqlite3
+from pathlib import Path
+
 import optuna
 import pytest
 import yaml
 
 from layout_opt.cli import main
-from tests.helpers import scene_dict, write_scene
+from mss.scene import load_scene
+from tests.helpers import folder_digest, scene_dict, write_scene
 from tests.layout_opt.conftest import write_experiment
 
 
@@ -102,3 +106,215 @@ def test_debug_shows_the_traceback(tmp_path):
     with pytest.raises(Exception, match="mss.pulleys"):
         main(["--debug", "evaluate", str(scene), "--out", str(tmp_path / "out")])
     assert yaml.safe_load(scene.read_text())["name"] == "test-lab"
+
+
+# --- refusals found by an adversarial user (issue 18): one line, exit 2, nothing written ---------
+
+
+def _refused(argv, capsys, expected, *watched, out=None):
+    """Run the CLI in-process; assert a one-line refusal naming `expected`, exit 2, no traceback,
+    every `watched` folder byte-for-byte as before and `out` (if given) not created."""
+    before = folder_digest(*watched)
+    code = main([str(a) for a in argv])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    for part in expected if isinstance(expected, tuple) else (expected,):
+        assert part in err, err
+    assert folder_digest(*watched) == before
+    assert out is None or not out.exists()
+    return err
+
+
+def _scene_text(tmp_path, text):
+    write_scene(tmp_path)
+    path = tmp_path / "scene.yaml"
+    path.write_text(text)
+    return path
+
+
+def _evaluate_refused(tmp_path, capsys, scene, expected, *extra):
+    return _refused(["evaluate", scene, "--out", tmp_path / "out", *extra], capsys, expected, tmp_path, out=tmp_path / "out")
+
+
+def test_a_key_given_twice_is_refused_naming_it_and_both_lines(tmp_path, capsys):
+    text = yaml.safe_dump(scene_dict(), sort_keys=False).replace("  cable_diameter: 0.02\n", "  cable_diameter: 0.02\n  cable_diameter: 0.5\n")
+    _evaluate_refused(tmp_path, capsys, _scene_text(tmp_path, text), ("duplicate key 'cable_diameter'", "line"))
+
+
+def test_a_duplicate_optimiser_section_is_refused(tmp_path, capsys):
+    experiment = write_experiment(tmp_path)
+    experiment.write_text(experiment.read_text() + "optimiser: {method: exhaustive, budget: 5}\n")
+    _refused(["optimise", experiment, "--out", tmp_path / "run"], capsys, "duplicate key 'optimiser'", tmp_path, out=tmp_path / "run")
+
+
+@pytest.mark.parametrize("where, name", [("pulley", "p--1"), ("obstacle", "../../ESCAPED"), ("obstacle", "a b"), ("pulley", "-p")])
+def test_names_that_would_break_the_urdf_or_escape_a_folder_are_refused(tmp_path, capsys, where, name):
+    data = scene_dict()
+    (data["mss"]["pulleys"][0] if where == "pulley" else data["obstacles"][1])["name"] = name
+    _evaluate_refused(tmp_path, capsys, write_scene(tmp_path, data), (f"'{name}' is not a usable name", "letters, digits"))
+
+
+def test_a_misspelt_key_is_named_with_the_right_one_not_reported_missing(tmp_path, capsys):
+    data = scene_dict()
+    data["mss"]["cable_diamter"] = data["mss"].pop("cable_diameter")
+    err = _evaluate_refused(tmp_path, capsys, write_scene(tmp_path, data), ("mss.cable_diamter: unknown key", "did you mean 'cable_diameter'"))
+    assert "missing" not in err
+
+
+@pytest.mark.parametrize("keys, value, key_path", [
+    (("mss", "suspension_force"), "strong", "mss.suspension_force: 'strong' is text"),
+    (("mss", "suspension_force"), [400.0, "x"], "mss.suspension_force[1]:"),
+    (("obstacles", 0, "pose", "xyz"), [0.0, 0.0, "a"], "obstacles[0] (block).pose.xyz[2]:"),
+])
+def test_key_paths_hold_no_pydantic_internals(tmp_path, capsys, keys, value, key_path):
+    data = scene_dict()
+    node = data
+    for key in keys[:-1]:
+        node = node[key]
+    node[keys[-1]] = value
+    err = _evaluate_refused(tmp_path, capsys, write_scene(tmp_path, data), key_path)
+    assert not any(word in err for word in ("constrained-float", ".float", "tuple[", "function-"))
+
+
+def test_an_exponent_without_a_dot_is_a_number_and_a_quoted_one_is_refused_with_a_hint(tmp_path, capsys):
+    text = yaml.safe_dump(scene_dict(), sort_keys=False)
+    scene = _scene_text(tmp_path, text.replace("cable_diameter: 0.02", "cable_diameter: 2e-2"))
+    assert load_scene(scene).mss.cable_diameter == 0.02
+    scene.write_text(text.replace("cable_diameter: 0.02", "cable_diameter: '0.02'"))
+    _evaluate_refused(tmp_path, capsys, scene, ("mss.cable_diameter: '0.02' is text, not a number", "without quotes"))
+
+
+MESH_PROBLEMS = {
+    "png": (b"\x89PNG\r\n\x1a\n" + bytes(range(256)) * 4, "not a valid STL file (corrupt, or another format)"),
+    "corrupt": (b"solid x\n facet normal 0 0 1\n garbage", "not a valid STL file"),
+    "empty": (b"", "mesh file is empty (0 bytes)"),
+}
+
+
+@pytest.mark.parametrize("problem", MESH_PROBLEMS)
+def test_an_unreadable_mesh_says_what_it_is(tmp_path, capsys, problem):
+    scene = write_scene(tmp_path)
+    content, expected = MESH_PROBLEMS[problem]
+    (tmp_path / "meshes" / "block.stl").write_bytes(content)
+    _evaluate_refused(tmp_path, capsys, scene, ("obstacles[0] (block).mesh 'meshes/block.stl'", expected))
+
+
+def test_a_tiny_scale_is_blamed_on_the_scale(tmp_path, capsys):
+    data = scene_dict()
+    data["obstacles"][0]["scale"] = 1e-9
+    _evaluate_refused(tmp_path, capsys, write_scene(tmp_path, data), ("m across at scale 1e-09", "check its scale"))
+
+
+def test_a_mesh_symlink_loop_is_refused(tmp_path, capsys):
+    scene = write_scene(tmp_path)
+    meshes = tmp_path / "meshes"
+    (meshes / "block.stl").unlink()
+    (meshes / "loop.stl").symlink_to(meshes / "block.stl")
+    (meshes / "block.stl").symlink_to(meshes / "loop.stl")
+    _evaluate_refused(tmp_path, capsys, scene, ("mesh path is a symlink loop", "meshes/block.stl"))
+
+
+def test_a_duplicate_obstacle_is_reported_at_obstacles(tmp_path, capsys):
+    data = scene_dict()
+    data["obstacles"][1]["name"] = "block"
+    _evaluate_refused(tmp_path, capsys, write_scene(tmp_path, data), "scene.yaml: obstacles: duplicate name 'block'")
+
+
+def test_a_cable_thicker_than_the_workspace_is_refused(tmp_path, capsys):
+    data = scene_dict()
+    data["mss"]["cable_diameter"] = 1e150
+    _evaluate_refused(tmp_path, capsys, write_scene(tmp_path, data), ("mss.cable_diameter: 1e+150 m is larger than the workspace", "in metres"))
+
+
+def test_yaml_nested_too_deep_is_refused(tmp_path, capsys):
+    scene = _scene_text(tmp_path, "name: " + "[" * 900 + "]" * 900 + "\n")
+    _evaluate_refused(tmp_path, capsys, scene, "nested")
+
+
+def test_an_unreadable_scene_is_refused(tmp_path, capsys, monkeypatch):
+    scene = write_scene(tmp_path)
+    original = Path.read_text
+
+    def read_text(path, *args, **kwargs):
+        if path == scene:
+            raise PermissionError(13, "Permission denied", str(path))
+        return original(path, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "read_text", read_text)
+    _evaluate_refused(tmp_path, capsys, scene, "scene.yaml: cannot be read (Permission denied)")
+
+
+@pytest.mark.parametrize("extra, expected", [
+    (("--inflate", "inf"), "--inflate: must be a finite length"),
+    (("--inflate", "1000"), "--inflate: 1000 m is more than the workspace is long"),
+    (("--max-points", "0"), "--max-points: must be at least 1"),
+    (("--max-points", "-5"), "--max-points: must be at least 1"),
+])
+def test_evaluate_limits(tmp_path, capsys, extra, expected):
+    _evaluate_refused(tmp_path, capsys, write_scene(tmp_path), expected, *extra)
+
+
+def test_out_under_a_file_is_refused_for_every_command(tmp_path, capsys):
+    scene = write_scene(tmp_path)
+    (tmp_path / "file").write_text("x")
+    under = tmp_path / "file" / "sub"
+    for argv in (["evaluate", scene, "--out", under], ["urdf", scene, "-o", under / "mss.urdf"],
+                 ["optimise", write_experiment(tmp_path), "--out", under]):
+        _refused(argv, capsys, "file", tmp_path)
+
+
+def test_a_full_disk_while_evaluating_leaves_the_old_outputs_whole(tmp_path, capsys, monkeypatch):
+    scene = write_scene(tmp_path)
+    assert main(["evaluate", str(scene), "--out", str(tmp_path / "out")]) == 0
+    capsys.readouterr()
+    import layout_opt.outputs
+
+    def full(path, content):
+        raise OSError(28, "No space left on device", str(path))
+
+    monkeypatch.setattr(layout_opt.outputs, "write_atomic", full)
+    data = scene_dict()
+    data["obstacles"][1]["pose"]["xyz"] = [2.0, 4.0, 0.45]  # new maps, had they been written
+    scene.write_text(yaml.safe_dump(data, sort_keys=False))
+    _refused(["evaluate", scene, "--out", tmp_path / "out"], capsys, "No space left on device", tmp_path)
+    _refused(["evaluate", scene, "--out", tmp_path / "new" / "out"], capsys, "No space left on device", tmp_path, out=tmp_path / "new")
+
+
+@pytest.mark.parametrize("extra, expected", [
+    (("--workers", "10000"), "--workers 10000: more than 4 worker processes per core"),
+    (("--seed", str(2**32)), "--seed 4294967296: must be below 2^32"),
+    (("--method", "exhaustive", "--budget", "1000000000"), "--budget 1000000000: an exhaustive grid"),
+    (("--max-points", "0"), "--max-points: must be at least 1"),
+    (("--storage", "mysql://nobody@localhost/db"), "database driver is not installed"),
+    (("--storage", "not a url"), "not a database URL"),
+    (("--executor", "dask", "--scheduler", "not a url"), "--scheduler 'not a url': not a scheduler address"),
+])
+def test_optimise_limits_are_refused_before_the_run_dir_exists(tmp_path, capsys, extra, expected):
+    experiment = write_experiment(tmp_path)
+    _refused(["optimise", experiment, "--out", tmp_path / "run", *extra], capsys, expected, tmp_path, out=tmp_path / "run")
+
+
+def test_a_refusal_after_the_run_dir_was_made_leaves_none_behind(tmp_path, capsys):
+    experiment = write_experiment(tmp_path)
+    foreign = tmp_path / "foreign.db"
+    with sqlite3.connect(foreign) as db:
+        db.execute("CREATE TABLE accounts (id INTEGER)")
+    _refused(["optimise", experiment, "--out", tmp_path / "run", "--storage", f"sqlite:///{foreign}"], capsys,
+             "a database of another program (tables: accounts)", tmp_path, out=tmp_path / "run")
+
+
+def test_a_csv_field_over_the_csv_limit_is_refused(tmp_path, capsys):
+    scene = write_scene(tmp_path)
+    path = tmp_path / "path.csv"
+    path.write_text("x,y,z\n" + "1" * 200_000 + ",2,1\n2,2,1\n")
+    _refused(["check-path", scene, path], capsys, ("path.csv: line", "not a readable CSV row"), tmp_path)
+
+
+@pytest.mark.parametrize("extra, expected", [
+    (("--max-points", "0"), "--max-points: must be at least 1"),
+    (("--max-points", "1000"), "workspace.spacing: the grid has 24,633 points, more than --max-points 1,000"),
+    (("--json", "."), "--json: '.' must be a file path"),
+])
+def test_bench_limits(tmp_path, capsys, extra, expected):
+    _refused(["bench", "--quick", *extra], capsys, expected, tmp_path)
