@@ -192,10 +192,14 @@ class LabDrawing:
         shown = set()
         for label, part in parts.items():
             name, colour = groups.get(label, ("other", NO_DISTRIBUTION_COLOUR))
-            nodes[name] = self.server.scene.add_mesh_simple(
-                f"/lab/maps/{kind}/{name}", np.asarray(part.vertices, np.float32), np.asarray(part.faces, np.uint32),
-                color=colour, opacity=MAP_OPACITY, side="double", cast_shadow=False, receive_shadow=False,
-            )
+            vertices, faces = np.asarray(part.vertices, np.float32), np.asarray(part.faces, np.uint32)
+            if name in nodes:  # both props in the same atomic batch as the rest of the update
+                nodes[name].vertices, nodes[name].faces = vertices, faces
+            else:
+                nodes[name] = self.server.scene.add_mesh_simple(
+                    f"/lab/maps/{kind}/{name}", vertices, faces,
+                    color=colour, opacity=MAP_OPACITY, side="double", cast_shadow=False, receive_shadow=False,
+                )
             shown.add(name)
         for name in [n for n in nodes if n not in shown]:
             nodes.pop(name).remove()

@@ -33,33 +33,36 @@ class Probe(NamedTuple):
 
 def explain_point(scene: Scene, point) -> Probe:
     """`check_points` at one D position [m], with its causes named by pulley and obstacle."""
-    point = np.asarray(point, float).reshape(3)
-    result = check_points(scene, point[None, :])
-    mss = scene.mss
+    return explain_row(scene, check_points(scene, np.asarray(point, float).reshape(1, 3)), 0)
+
+
+def explain_row(scene: Scene, checked, row: int) -> Probe:
+    """The probe of point `row` of `checked`, a `check_points` result of `scene`."""
+    point, result, mss = checked.points[row], checked, scene.mss
     pulleys = [p.name for p in mss.pulleys]
     obstacles = [o.name for o in scene.obstacles]
     causes = []
-    part = int(result.collision.blocking_part[0])
+    part = int(result.collision.blocking_part[row])
     if part >= 0:
         kind = collision_parts(mss)[part].kind
         what = f"cable {pulleys[part]}" if kind == "cable" else {"platform": "the platform", "rod": "the coupling rod"}[kind]
-        first = int(result.collision.blocking_obstacle[0])
+        first = int(result.collision.blocking_obstacle[row])
         causes.append(f"{what} hits {obstacles[first]}")
-        others = [obstacles[j] for j in np.flatnonzero(result.collision.blocked[0]) if j != first]
+        others = [obstacles[j] for j in np.flatnonzero(result.collision.blocked[row]) if j != first]
         if others:
             causes.append(f"also touching: {', '.join(others)}")
-    if not result.kinematic_ok[0]:
+    if not result.kinematic_ok[row]:
         low, high = mss.cable_length_limits or (ON_PULLEY_TOLERANCE, math.inf)
         lengths = cable_vectors(mss.pulley_positions, point[None, :]).lengths[0]
         for name, length in zip(pulleys, lengths):
             if not low <= length <= high:
                 causes.append(f"cable {name} length {length:.2f} m outside [{low}, {high}] m")
-    margin = float(result.tension.margin[0])
-    if not result.force_feasible[0]:
+    margin = float(result.tension.margin[row])
+    if not result.force_feasible[row]:
         if math.isinf(margin):
             causes.append("no tension distribution holds the suspension force here")
         else:
-            cable = pulleys[int(result.tension.limiting_cable[0])]
-            bound = BOUND_WORDS[int(result.tension.limiting_bound[0])].format(cable=cable)
+            cable = pulleys[int(result.tension.limiting_cable[row])]
+            bound = BOUND_WORDS[int(result.tension.limiting_bound[row])].format(cable=cable)
             causes.append(f"tension margin {margin:.1f} N ({bound})")
-    return Probe(point, bool(result.feasible[0]), margin, tuple(causes))
+    return Probe(point, bool(result.feasible[row]), margin, tuple(causes))

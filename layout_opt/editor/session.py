@@ -28,7 +28,7 @@ from ..constraints import first_violation
 from ..design_space import DesignSpace
 from ..objective import objective_volumes, required_points
 from ..required_paths import path_verdict
-from .probe import Probe, explain_point
+from .probe import Probe, explain_row
 
 LATENCY_WINDOW = 200  # updates the median is taken over
 
@@ -199,21 +199,32 @@ class EditorSession:
         """The evaluated state of `scene` with the probe at `probe_point` (no drawing)."""
         maps = self.evaluator.evaluate(scene)
         region = self.experiment.objective.region if self.experiment is not None else None
+        required = self._required(scene)
+        checked = check_points(scene, np.vstack([np.reshape(probe_point, (1, 3)), required]))  # one call: probe and required
         return Update(
             scene=scene,
             probe_point=np.asarray(probe_point, float),
             maps=maps,
             volumes=objective_volumes(maps, region),
-            status=self.status(scene) if self.experiment is not None else None,
-            probe=explain_point(scene, probe_point),
+            status=self.status(scene, checked.feasible[1:]) if self.experiment is not None else None,
+            probe=explain_row(scene, checked, 0),
             requested_at=time.perf_counter() if requested_at is None else requested_at,
         )
 
-    def status(self, scene: Scene) -> Status:
-        """The journal's verdict on `scene` (constraints first, as `optimise` checks them)."""
+    def _required(self, scene: Scene) -> np.ndarray:
+        if self.experiment is None:
+            return np.zeros((0, 3))
+        return required_points(scene, self.experiment.constraints.required_feasible)
+
+    def status(self, scene: Scene, required_ok: np.ndarray | None = None) -> Status:
+        """The journal's verdict on `scene` (constraints first, as `optimise` checks them).
+
+        `required_ok`: the feasibility of the required points, if already checked.
+        """
         constraints = self.experiment.constraints
-        required = required_points(scene, constraints.required_feasible)
-        required_ok = check_points(scene, required).feasible if len(required) else np.zeros(0, bool)
+        required = self._required(scene)
+        if required_ok is None:
+            required_ok = check_points(scene, required).feasible
         values = self.space.values_of(scene)
         outside = tuple(
             axis.name for axis, value in zip(self.space.axes, values) if not axis.low - 1e-9 <= value <= axis.high + 1e-9
