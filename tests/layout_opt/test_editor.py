@@ -14,10 +14,14 @@ import urllib.request
 
 import numpy as np
 import pytest
+import trimesh
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from layout_opt.cli import main
 from layout_opt.editor import Editor
+from layout_opt.editor.drawing import box_edges, quaternion_yaw, split_by_label, yaw_quaternion
 from layout_opt.editor.session import Coalescer
 from layout_opt.experiment import load_experiment
 from layout_opt.export import open_run
@@ -274,3 +278,21 @@ def test_the_command_serves_the_page_and_stops_on_ctrl_c(tmp_path):
     finally:
         if child.poll() is None:
             child.kill()
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.floats(-math.pi + 1e-6, math.pi - 1e-6))
+def test_the_gizmo_turn_round_trips_yaw(yaw):
+    assert quaternion_yaw(yaw_quaternion(yaw)) == pytest.approx(yaw, abs=1e-12)
+
+
+def test_map_parts_by_label_hold_every_face_once():
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    labels = np.random.default_rng(0).integers(-1, 3, len(mesh.vertices))
+    parts = split_by_label(mesh, labels)
+    assert sorted(parts) == sorted(set(labels[mesh.faces[:, 0]]))
+    triangles = np.concatenate([part.vertices[part.faces] for part in parts.values()])
+    assert len(triangles) == len(mesh.faces)
+    assert sorted(map(tuple, triangles.reshape(-1, 9))) == sorted(map(tuple, mesh.vertices[mesh.faces].reshape(-1, 9)))
+    edges = box_edges((0, 0, 0), (1, 2, 3))
+    assert sorted(np.linalg.norm(edges[:, 1] - edges[:, 0], axis=1).round(9)) == [1.0] * 4 + [2.0] * 4 + [3.0] * 4
