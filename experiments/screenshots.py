@@ -1,6 +1,6 @@
 """Screenshots of the two review pages, rendered in headless Chromium: the editor and a recording.
 
-    python experiments/screenshots.py [--out experiments/figures] [--budget 8]
+    python experiments/screenshots.py [--out experiments/figures] [--budget 8] [--pages editor recording]
 
 1. `mss-layout edit` on the bundled lab with `relocate_satellite.yaml` (the probe put on a
    feasible point, so its cables show) -> `editor.png`.
@@ -53,7 +53,7 @@ def shoot(browser, url: str, path: Path, ready_text: str | None, settle_s: float
         page.get_by_text(ready_text).first.wait_for(timeout=120_000)
     time.sleep(settle_s)
     page.add_style_tag(content=".mantine-Notifications-root { display: none; }")  # viser's notice about software WebGL
-    page.screenshot(path=str(path))
+    page.screenshot(path=str(path), timeout=180_000)  # a frame in software WebGL on a busy machine can take long
     page.close()
 
 
@@ -94,17 +94,20 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=HERE / "figures")
     parser.add_argument("--budget", type=int, default=8, help="candidates of the recorded search (default 8)")
+    parser.add_argument("--pages", nargs="+", choices=("editor", "recording"), default=["editor", "recording"])
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="screenshots-") as folder, sync_playwright() as playwright:
         work = Path(folder)
         browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         try:
-            editor_page(browser, args.out, work)
-            recording_page(browser, args.out, work, args.budget)
+            if "editor" in args.pages:
+                editor_page(browser, args.out, work)
+            if "recording" in args.pages:
+                recording_page(browser, args.out, work, args.budget)
         finally:
             browser.close()
-    for name in ("editor.png", "recording.png"):
+    for name in (f"{page}.png" for page in args.pages):
         print(f"wrote {args.out / name} ({(args.out / name).stat().st_size // 1024} kB)")
 
 

@@ -13,7 +13,7 @@ import viser
 from mss.scene import Scene, load_scene, save_scene
 
 from .drawing import LabDrawing
-from .panel import Panel
+from .panel import Panel, latency_markdown
 from .session import EditorSession, Update
 
 SCENE_SUFFIXES = (".yaml", ".yml")
@@ -40,7 +40,7 @@ class Editor:
                  default_save: Path | None = None, original: Path | None = None):
         self.original = original
         self.server = viser.ViserServer(host=host, port=port, label="mss-layout edit", verbose=False)
-        self.session = EditorSession(scene, experiment, show=self._show)
+        self.session = EditorSession(scene, experiment, show=self._show, measured=self._measured)
         self.drawing = LabDrawing(self.server, scene, self.session.space, self._dragged_obstacle, self._dragged_pulley)
         self.panel = Panel(
             self.server, lambda: self.session.scene, self.session.probe_point,
@@ -98,8 +98,12 @@ class Editor:
     def _show(self, update: Update) -> None:
         with self.server.atomic():
             self.drawing.draw(update)
-            self.panel.show(update, self.session.median_latency, len(self.session.latencies), self.session.coalesced)
+            self.panel.show(update)
         self.server.flush()
+
+    def _measured(self) -> None:
+        """After an edit's update is shown and timed: the latency line."""
+        self.panel.latency.content = latency_markdown(self.session.median_latency, len(self.session.latencies), self.session.coalesced)
 
     def save(self, path: Path, overwrite: bool = False) -> str:
         """Write the layout as edited to `path` (a scene YAML, atomically); the message for the panel.

@@ -32,8 +32,8 @@ def _volume_share(volume: float, workspace: float) -> str:
     return f"{volume:.3f} m^3 ({volume / workspace:.1%})"
 
 
-def volumes_markdown(update: Update, median_latency: float | None, updates: int, coalesced: int) -> str:
-    """The panel's volume text: the feasible volume and its parts [m^3], and the update latency."""
+def volumes_markdown(update: Update) -> str:
+    """The panel's volume text: the feasible volume and its parts [m^3]."""
     volumes = update.maps.volumes
     workspace = volumes["workspace"]
     lines = [
@@ -44,9 +44,14 @@ def volumes_markdown(update: Update, median_latency: float | None, updates: int,
     ]
     if not math.isclose(update.volumes["feasible_m3"], volumes["feasible"]):
         lines.append(f"- feasible in the objective's region: {update.volumes['feasible_m3']:.3f} m^3")
-    if median_latency is not None:
-        lines += ["", f"update latency: median {1e3 * median_latency:.0f} ms over {updates} updates ({coalesced} coalesced)"]
     return "\n".join(lines)
+
+
+def latency_markdown(median_latency: float | None, updates: int, coalesced: int) -> str:
+    """The server's measure of change -> update shown [ms]."""
+    if median_latency is None:
+        return "update latency: no edit yet"
+    return f"update latency: median {1e3 * median_latency:.0f} ms over {updates} updates ({coalesced} coalesced)"
 
 
 def status_markdown(update: Update) -> str:
@@ -85,6 +90,7 @@ class Panel:
         self._current = current
         scene = current()
         self.volumes = gui.add_markdown("evaluating ...")
+        self.latency = gui.add_markdown(latency_markdown(None, 0, 0))
         self.status = gui.add_markdown("")
         self.obstacle_fields: dict[str, dict[str, viser.GuiInputHandle]] = {}
         self.pulley_fields: dict[str, dict[str, viser.GuiInputHandle]] = {}
@@ -146,7 +152,7 @@ class Panel:
             for axis, value in zip("xyz", pulley.position):
                 self.pulley_fields[pulley.name][axis].value = float(value)
 
-    def show(self, update: Update, median_latency: float | None, updates: int, coalesced: int) -> None:
-        self.volumes.content = volumes_markdown(update, median_latency, updates, coalesced)
+    def show(self, update: Update) -> None:
+        self.volumes.content = volumes_markdown(update)
         self.status.content = status_markdown(update)
         self.probe_text.content = update.probe.text()

@@ -109,18 +109,21 @@ class Coalescer:
 
 
 class EditorSession:
-    """The edited layout and its evaluation; `show(update)` is called with each evaluated state.
+    """The edited layout and its evaluation; `show(update)` is called with each evaluated state,
+    then `measured()` once an edit's latency is in `latencies`.
 
     `experiment` (a `layout_opt.experiment.Experiment`, optional) gives the search bounds, the
     constraints and the objective's region; its design space is built over `scene`.
     """
 
-    def __init__(self, scene: Scene, experiment=None, show: Callable[[Update], None] | None = None):
+    def __init__(self, scene: Scene, experiment=None, show: Callable[[Update], None] | None = None,
+                 measured: Callable[[], None] | None = None):
         self.original = scene
         self.experiment = experiment
         self.space = DesignSpace.from_experiment(experiment, scene) if experiment is not None else None
         self.evaluator = Evaluator()
         self.show = show or (lambda update: None)
+        self.measured = measured or (lambda: None)
         self._lock = threading.Lock()
         self._scene = scene
         self._probe_point = _centre(scene)
@@ -252,6 +255,7 @@ class EditorSession:
         self.last = update
         if change:
             self.latencies.append(time.perf_counter() - requested_at)
+            self.measured()
 
 
 def _centre(scene: Scene) -> np.ndarray:

@@ -121,7 +121,7 @@ def test_many_field_edits_end_on_the_last_pose(editor):
     update = editor.session.wait_idle()
     assert update.scene.obstacle("block").pose.xyz[0] == 3.5
     assert update.maps.volumes == evaluate(update.scene).volumes
-    assert re.search(r"update latency: median \d+ ms over \d+ updates", editor.panel.volumes.content)
+    assert re.search(r"update latency: median \d+ ms over \d+ updates", editor.panel.latency.content)
 
 
 @pytest.mark.parametrize("pose, status", [
