@@ -11,11 +11,12 @@ Scene tree (lab frame: metres, z up):
     /lab/cables                    line segments from each pulley to D (the probe point)
     /lab/probe                     sphere at D: green feasible, red not
     /lab/required/<k>              spheres at the experiment's required_feasible points
-    /lab/maps/collision/<obstacle> W_c, the part whose nearest grid point that obstacle blocks
-    /lab/maps/force/<bound>        W_f, the part whose nearest grid point has that bound binding
+    /lab/maps/<condition>/<colour> the map of each reported condition (`mss.conditions.reported`:
+                                   W_c, W_f), one mesh per colour, as `layout_opt.colours`
+                                   colours it (W_c by the obstacle that blocks, W_f by the bound)
 
-The maps are the meshes `mss.maps.map_mesh` makes for the STL files, split by colour, as the
-recording colours them; a map whose mask did not change is not sent again.
+The maps are the meshes `mss.maps.map_mesh` makes for the STL files, split by vertex colour (of
+a face's first vertex); a map whose mask and attribution did not change is not sent again.
 """
 
 from typing import Callable
@@ -24,19 +25,17 @@ import numpy as np
 import trimesh
 import viser
 
+from mss.conditions import reported
 from mss.maps import map_mesh
 from mss.scene import Scene
 
-from ..colours import (
-    CABLE_COLOURS, FEASIBLE_COLOUR, NO_DISTRIBUTION_COLOUR, OVERLOAD_COLOUR, SLACK_COLOUR, nearest_in_mask, obstacle_colour,
-)
+from ..colours import CABLE_COLOURS, FEASIBLE_COLOUR, map_colours, obstacle_colour
 from .session import Update
 
 BOUND_THICKNESS = 0.05  # m: a bounds box along an axis that does not move
 BOUND_COLOUR = (200, 150, 0)
 INFEASIBLE_COLOUR = (220, 40, 40)
 WORKSPACE_COLOUR = (90, 90, 90)
-FORCE_GROUPS = (("slack", SLACK_COLOUR), ("overload", OVERLOAD_COLOUR), ("no_distribution", NO_DISTRIBUTION_COLOUR))
 GIZMO_SCALE = 0.6
 PULLEY_RADIUS = 0.08
 PROBE_RADIUS = 0.06
@@ -86,12 +85,11 @@ class LabDrawing:
         self.server = server
         self.obstacle_gizmos: dict[str, viser.TransformControlsHandle] = {}
         self.pulley_gizmos: dict[str, viser.TransformControlsHandle] = {}
-        self._map_nodes: dict[str, dict[str, object]] = {"collision": {}, "force": {}}
+        self.map_nodes: dict[str, dict[tuple, object]] = {}  # condition -> colour -> mesh
         self._map_masks: dict[str, bytes] = {}
         self._on_obstacle_drag, self._on_pulley_drag = on_obstacle_drag, on_pulley_drag
         self._cables = self._probe = None
         self._required: dict[int, object] = {}
-        self.obstacle_names = [o.name for o in scene.obstacles]
         server.scene.set_up_direction("+z")
         low, high = np.asarray(scene.workspace.min), np.asarray(scene.workspace.max)
         server.initial_camera.look_at = (low + high) / 2
@@ -171,35 +169,32 @@ class LabDrawing:
                 if k not in self._required:
                     self._required[k] = add.add_icosphere(f"/lab/required/{k}", radius=PROBE_RADIUS, position=tuple(point), color=colour, opacity=0.7)
                 self._required[k].position, self._required[k].color = tuple(point), colour
-        maps = update.maps
-        self._draw_map("collision", ~maps.collision_free, maps.collision.blocking_obstacle,
-                       {j: (name, obstacle_colour(j)) for j, name in enumerate(self.obstacle_names)}, maps)
-        self._draw_map("force", ~maps.force_feasible, maps.tension.limiting_bound,
-                       {bound: group for bound, group in zip((0, 1, -1), FORCE_GROUPS)}, maps)
+        for condition in reported():
+            self._draw_map(condition, update.maps)
 
-    def _draw_map(self, kind: str, mask: np.ndarray, labels: np.ndarray, groups: dict, maps) -> None:
-        """Redraw map `kind` (only if its mask changed), one mesh per label in `groups` {label: (name, rgb)}."""
-        key = mask.tobytes() + labels.tobytes()
-        if self._map_masks.get(kind) == key:
+    def _draw_map(self, condition, maps) -> None:
+        """Redraw `condition`'s map (only if it changed), one translucent mesh per colour."""
+        mask = ~maps.ok(condition.name)
+        attribution = condition.attribution(maps.results[condition.name])
+        key = mask.tobytes() + (b"" if attribution is None else attribution[mask].tobytes())
+        if self._map_masks.get(condition.name) == key:
             return
-        self._map_masks[kind] = key
+        self._map_masks[condition.name] = key
         mesh = map_mesh(maps.grid, mask)
         parts = {}
         if len(mesh.faces):
-            vertex_labels = labels[nearest_in_mask(maps, mask, mesh.vertices)]
-            parts = split_by_label(mesh, vertex_labels)
-        nodes = self._map_nodes[kind]
-        shown = set()
-        for label, part in parts.items():
-            name, colour = groups.get(label, ("other", NO_DISTRIBUTION_COLOUR))
+            rgb = map_colours(maps, condition.name, mesh.vertices)[:, :3].astype(np.int64)
+            packed = (rgb[:, 0] << 16) | (rgb[:, 1] << 8) | rgb[:, 2]  # one int per colour
+            parts = {(k >> 16, (k >> 8) & 255, k & 255): part for k, part in split_by_label(mesh, packed).items()}
+        nodes = self.map_nodes.setdefault(condition.name, {})
+        for colour, part in parts.items():
             vertices, faces = np.asarray(part.vertices, np.float32), np.asarray(part.faces, np.uint32)
-            if name in nodes:  # both props in the same atomic batch as the rest of the update
-                nodes[name].vertices, nodes[name].faces = vertices, faces
+            if colour in nodes:  # both props in the same atomic batch as the rest of the update
+                nodes[colour].vertices, nodes[colour].faces = vertices, faces
             else:
-                nodes[name] = self.server.scene.add_mesh_simple(
-                    f"/lab/maps/{kind}/{name}", vertices, faces,
+                nodes[colour] = self.server.scene.add_mesh_simple(
+                    f"/lab/maps/{condition.name}/rgb_{'_'.join(map(str, colour))}", vertices, faces,
                     color=colour, opacity=MAP_OPACITY, side="double", cast_shadow=False, receive_shadow=False,
                 )
-            shown.add(name)
-        for name in [n for n in nodes if n not in shown]:
-            nodes.pop(name).remove()
+        for colour in [c for c in nodes if c not in parts]:
+            nodes.pop(colour).remove()

@@ -296,3 +296,16 @@ def test_map_parts_by_label_hold_every_face_once():
     assert sorted(map(tuple, triangles.reshape(-1, 9))) == sorted(map(tuple, mesh.vertices[mesh.faces].reshape(-1, 9)))
     edges = box_edges((0, 0, 0), (1, 2, 3))
     assert sorted(np.linalg.norm(edges[:, 1] - edges[:, 0], axis=1).round(9)) == [1.0] * 4 + [2.0] * 4 + [3.0] * 4
+
+
+def test_the_maps_drawn_are_the_stl_maps_coloured_as_the_recording(editor):
+    from layout_opt.colours import obstacle_colour
+    from mss.maps import map_mesh
+
+    update = set_obstacle(editor, "block", x=2.0, y=2.0, yaw=0.0)
+    maps = update.maps
+    for name, mask in (("collision", ~maps.collision_free), ("force", ~maps.force_feasible)):
+        nodes = editor.drawing.map_nodes[name]
+        assert sum(len(node.faces) for node in nodes.values()) == len(map_mesh(maps.grid, mask).faces) > 0
+    colours = set(editor.drawing.map_nodes["collision"])
+    assert obstacle_colour(0) in colours and obstacle_colour(1) in colours  # the block's and the table's shadows
