@@ -130,7 +130,7 @@ def test_segment_box_distance_is_the_minimum_over_the_segment(seed):
 
 
 def test_sides_agree_with_contains_away_from_the_surface(union_file):
-    shape = MeshShape(load_mesh_body(union_file, 1.3, union_file, "mesh"))
+    shape = MeshShape(load_mesh_body(union_file, 1.3, union_file, "mesh"), union_file, 1.3)
     mesh = shape.mesh
     points = np.random.default_rng(4).uniform(mesh.bounds[0] - 0.2, mesh.bounds[1] + 0.2, size=(4000, 3))
     sides = side(shape, 0.03, points.T)
