@@ -8,6 +8,7 @@ and the proposals still owed an evaluation, so a run killed at any moment resume
 """
 
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import quote
@@ -26,6 +27,7 @@ STUDY_NAME = "mss-layout"
 OPEN_ATTEMPTS = 5
 FINISHED = (TrialState.COMPLETE, TrialState.FAIL)
 VOLUME_KEYS = volume_keys()  # feasible_m3, then each condition's infeasible set
+OBJECTIVE_NAME = VOLUME_KEYS[0]  # the trials' value, named so in optuna-dashboard
 
 
 @dataclass
@@ -141,6 +143,10 @@ class Journal:
             self.study = optuna.load_study(storage=self.storage, study_name=STUDY_NAME)
         else:
             self.study = optuna.create_study(storage=self.storage, study_name=STUDY_NAME, direction="maximize", load_if_exists=True)
+            if self.study.metric_names is None:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # stable since Optuna 3.2
+                    self.study.set_metric_names([OBJECTIVE_NAME])
         return self.study.user_attrs.get("meta")
 
     @classmethod

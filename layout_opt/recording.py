@@ -1,8 +1,8 @@
 """The review recording of a run, or of one scene: an .rrd file for the rerun viewer.
 
-One rerun recording, written to a file (no viewer needed), with a default blueprint (the lab
-in 3D beside the time-series plots). Everything 3D is in the lab frame: metres, right-handed,
-z up. Entity tree:
+One rerun recording, written to a file (no viewer needed), with a default blueprint
+(`review_blueprint`: the lab in 3D beside the time-series plots). Everything 3D is in the lab
+frame: metres, right-handed, z up. Entity tree:
 
     lab                        ViewCoordinates RIGHT_HAND_Z_UP                         static
     lab/workspace              Boxes3D: the grid box of D positions                    static
@@ -21,11 +21,13 @@ z up. Entity tree:
     parameters/<axis>          Scalars: each design parameter (m or rad), `<name>.<axis>`
     relocation/relocation_m    Scalars [m]: the relocation effort against the baseline
     candidate                  TextDocument (markdown): parameters and constraint status
+    best                       TextDocument: the best so far, logged where it changes (id order)
     legend                     TextDocument: what the colours mean                     static
 
-Time: the sequence timeline `candidate` (the candidate id; `evaluate --rrd` records id 0).
-A rejected candidate (never evaluated) gets its text entry and parameter scalars only; an
-evaluated one gets everything above. Its volumes are computed here, from a fresh evaluation
+Time: the sequence timeline `candidate` (the candidate id; `evaluate --rrd` records id 0). A
+finished run shows its best candidate again one step after its last candidate (its layout, maps
+and text; no scalars), where the viewer opens. A rejected candidate (never evaluated) gets its
+text entry and parameter scalars only; an evaluated one gets everything above. Its volumes are computed here, from a fresh evaluation
 of the layout by an `mss.evaluate.Evaluator` (which reuses what did not change), the same
 way the run's objective computes them, so they equal the journal's.
 """
@@ -36,7 +38,6 @@ from pathlib import Path
 
 import numpy as np
 import rerun as rr
-import rerun.blueprint as rrb
 import trimesh
 
 from mss.conditions import reported
@@ -58,9 +59,9 @@ from .colours import (
 )
 from .journal import VOLUME_KEYS, Candidate
 from .objective import objective_volumes, required_points
+from .review_blueprint import TIMELINE, review_blueprint
 
 APPLICATION_ID = "mss-layout"
-TIMELINE = "candidate"
 RECORDING_NAME = "recording.rrd"
 
 MAX_DISPLAY_FACES = 30_000  # per map mesh; beyond this it is decimated for display (finer grids)
@@ -138,28 +139,17 @@ class Recorder:
         self._volumes: dict[int, float | None] = {}  # finished id -> feasible volume (status ok) or None
         self._next_best = 0  # the first id whose best-so-far is not yet logged
         self._best: float | None = None
+        self._best_candidate: Candidate | None = None  # the run's best, from `on_finish`
         self._shown: dict[str, dict[int, bytes]] = {}  # entity -> {id logged at: digest of what it shows}
         self._recorded: set[int] = set()
         self.rec = rr.RecordingStream(APPLICATION_ID)
         self.rec.set_log_time_enabled(False)
         self.rec.set_log_tick_enabled(False)
-        self.rec.save(self._partial, default_blueprint=self.blueprint())
+        self.rec.save(self._partial, default_blueprint=review_blueprint(space is not None))
         self.rec.send_recording_name(name or scene.name)
         self._log_static()
 
     # --- the parts logged once ---------------------------------------------------------------
-
-    def blueprint(self) -> rrb.Blueprint:
-        texts = rrb.Tabs(rrb.TextDocumentView(origin="candidate", name="candidate"), rrb.TextDocumentView(origin="legend", name="legend"))
-        plots = [rrb.TimeSeriesView(origin="volumes", name="volumes [m^3]")]
-        if self.space is not None:
-            plots.append(rrb.TimeSeriesView(origin="parameters", name="parameters [m, rad]"))
-            plots.append(rrb.TimeSeriesView(origin="relocation", name="relocation effort [m]"))
-        return rrb.Blueprint(
-            rrb.Horizontal(rrb.Spatial3DView(origin="lab", name="lab"), rrb.Vertical(*plots, texts), column_shares=[3, 2]),
-            rrb.TimePanel(timeline=TIMELINE),
-            collapse_panels=False,
-        )
 
     def _log_static(self) -> None:
         log = self.rec.log
@@ -210,6 +200,7 @@ class Recorder:
 
     def on_finish(self, candidate: Candidate, best=None) -> None:
         """The `Run.on_finish` callback: record `candidate` (its layout rebuilt from the design space)."""
+        self._best_candidate = best
         layout = None
         if candidate.evaluated:
             layout = self.space.layout(candidate.values, baseline=candidate.id == 0)
@@ -255,6 +246,9 @@ class Recorder:
             value = self._volumes.pop(self._next_best)
             if value is not None and (self._best is None or value > self._best):
                 self._best = value
+                self.rec.set_time(TIMELINE, sequence=self._next_best)
+                self.rec.log("best", rr.TextDocument(
+                    f"## Best so far: candidate {self._next_best}\n\nfeasible {value:.3f} m^3", media_type=rr.MediaType.MARKDOWN))
             if self._best is not None:
                 self.rec.set_time(TIMELINE, sequence=self._next_best)
                 self.rec.log("volumes/best_m3", rr.Scalars(self._best))
@@ -352,13 +346,27 @@ class Recorder:
     # --- the end ---------------------------------------------------------------------------------
 
     def close(self) -> None:
-        """Finish the file and move it into place."""
+        """Show the run's best again after its last candidate (where the viewer opens), send the
+        final blueprint, finish the file and move it into place."""
         if self.rec is None:
             return
+        best = self._best_candidate
+        if best is not None and self._recorded:
+            self._show_best_again(best, max(self._recorded) + 1)
         self.rec.flush()
         self.rec.disconnect()
         self.rec = None
         os.replace(self._partial, self.path)
+
+    def _show_best_again(self, best: Candidate, review_time: int) -> None:
+        self.rec.set_time(TIMELINE, sequence=review_time)
+        layout = self.space.layout(best.values, baseline=best.id == 0)
+        volumes = self._log_layout(review_time, layout, self.evaluator.evaluate(layout), best.status)
+        text = self._text(best.id, best.generation, self.space.names, best.values, best.status, best.violation, volumes, True,
+                          best.relocation_m, best.detail)
+        self.rec.log("candidate", rr.TextDocument(
+            f"# The run's best, shown again after its last candidate\n\n{text}", media_type=rr.MediaType.MARKDOWN))
+        self.rec.send_blueprint(review_blueprint(True, best.id), make_active=True, make_default=True)
 
     def __enter__(self):
         return self

@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 
+import optuna
 import pytest
 
 import layout_opt
@@ -69,6 +70,8 @@ def test_optimise_json_and_its_log(tmp_path):
     result = json.loads(done.stdout)
     best = result["best"]
     assert result["evaluated"] == 4 and best["volume_m3"]["feasible_m3"] >= best["baseline_volume_m3"]
+    study = optuna.load_study(study_name="mss-layout", storage=f"sqlite:///{tmp_path / 'run' / 'study.db'}")
+    assert study.metric_names == ["feasible_m3"]  # the objective's name in optuna-dashboard
     log = (tmp_path / "log.txt").read_text().splitlines()
     assert log[0].startswith("optimise: 0/4 candidates (0%)")
     assert log[-2].startswith("optimise: 4/4 candidates (100%)") and ", done, " in log[-2]

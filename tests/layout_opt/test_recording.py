@@ -91,7 +91,7 @@ def test_logged_volumes_equal_the_journal(run_dir):
         assert scalars(rows, "/volumes/force_infeasible_m3")[c.id] == c.volumes["force_infeasible_m3"]
     assert set(logged) == {c.id for c in evaluated}
     texts = {time: values["TextDocument:text"][0] for time, values in rows["/candidate"]}
-    assert set(texts) == {c.id for c in candidates}
+    assert set(texts) == {c.id for c in candidates} | {len(candidates)}  # and the best shown again at the end
     parameters = scalars(rows, "/parameters/block.x")
     for c in rejected:
         assert c.status in texts[c.id] and parameters[c.id] == c.values[0]
@@ -161,3 +161,45 @@ def test_a_killed_recorders_partial_file_is_removed(tmp_path, scene_file):
     with Recorder(tmp_path / "scene.rrd", load_scene(scene_file)):
         pass
     assert not dead.exists() and foreign.exists() and (tmp_path / "scene.rrd").is_file()
+
+
+def blueprint_rows(path) -> dict:
+    """entity path -> {component: value} of the last blueprint in the file (the active one)."""
+    reader = RrdReader(str(path))
+    found = {}
+    for chunk in reader.stream(store=reader.blueprints()[-1]).to_chunks():
+        batch = chunk.to_record_batch()
+        found[chunk.entity_path] = {n: batch.column(n).to_pylist()[-1] for n in batch.schema.names if ":" in n}
+    return found
+
+
+def test_it_opens_on_the_best_with_a_best_marker_and_the_force_map_hidden(run_dir):
+    rows = read(run_dir / "recording.rrd")
+    candidates = open_run(run_dir).candidates
+    best = best_of([c for c in candidates if c.status == "ok"])
+    end = len(candidates)  # the viewer opens at the end of the timeline: the best is shown there
+    texts = {time: values["TextDocument:text"][0] for time, values in rows["/candidate"]}
+    assert texts[end].startswith("# The run's best") and f"## Candidate {best.id} " in texts[end]
+    at_end = [v for t, v in rows["/lab/obstacles/block"] if t == end][0]
+    at_best = [v for t, v in rows["/lab/obstacles/block"] if t == best.id][0]
+    assert at_end["Transform3D:translation"] == at_best["Transform3D:translation"]
+    assert max(t for t, _ in rows["/lab/pulleys"]) == end
+    assert not any(t == end for t, _ in rows["/volumes/feasible_m3"])  # no scalar: plots stay per candidate
+    # the best marker: logged where the best so far changes, naming it
+    marks = {t: v["TextDocument:text"][0] for t, v in rows["/best"]}
+    running, changes = None, {}
+    for c in candidates:
+        if c.status == "ok" and (running is None or c.volumes["feasible_m3"] > running):
+            running, changes[c.id] = c.volumes["feasible_m3"], f"candidate {c.id}"
+    assert set(marks) == set(changes) and all(changes[t] in marks[t] for t in marks)
+    assert f"candidate {best.id}" in marks[max(marks)]
+    blueprint = blueprint_rows(run_dir / "recording.rrd")
+    names = [v.get("ViewBlueprint:display_name") for v in blueprint.values()]
+    assert any(n and f"opens on the best, candidate {best.id}" in n[0] for n in names)
+    assert blueprint["/time_panel"]["TimePanelBlueprint:timeline"] == ["candidate"]
+    hidden = {e for e, v in blueprint.items() if v.get("EntityBehavior:visible") == [False]}
+    assert len(hidden) == 1 and "/overrides/lab/maps/force/" in hidden.pop()
+
+
+def best_of(ok):
+    return max(ok, key=lambda c: (c.volumes["feasible_m3"], -c.id))
