@@ -27,9 +27,10 @@ frame: metres, right-handed, z up. Entity tree:
 Time: the sequence timeline `candidate` (the candidate id; `evaluate --rrd` records id 0). A
 finished run shows its best candidate again one step after its last candidate (its layout, maps
 and text; no scalars), where the viewer opens. A rejected candidate (never evaluated) gets its
-text entry and parameter scalars only; an evaluated one gets everything above. Its volumes are computed here, from a fresh evaluation
-of the layout by an `mss.evaluate.Evaluator` (which reuses what did not change), the same
-way the run's objective computes them, so they equal the journal's.
+text entry and parameter scalars only; an evaluated one gets everything above. Its volumes are
+computed here, from a fresh evaluation of the layout by an `mss.evaluate.Evaluator` (which
+reuses what did not change), the same way the run's objective computes them, so they equal the
+journal's.
 """
 
 import hashlib
