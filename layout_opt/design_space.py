@@ -8,12 +8,31 @@ unchanged (fixed axes included), so its vector may lie outside the bounds.
 """
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from mss.scene import Scene
 
 OBSTACLE_AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+NEAR_BOUND_SHARE = 0.01  # a value this close to a bound (share of the axis's range) is flagged
+FULL_TURN = 2 * np.pi - 1e-3  # rad: an angle axis this wide has no bound in effect
+
+
+class NearBound(NamedTuple):
+    """A design value at (within `NEAR_BOUND_SHARE` of) a bound of its search range."""
+
+    axis: "Axis"
+    value: float
+    side: str  # "lower" or "upper"
+
+    @property
+    def words(self) -> str:
+        unit = "rad" if self.axis.axis in ("roll", "pitch", "yaw") else "m"
+        bound = self.axis.low if self.side == "lower" else self.axis.high
+        return (f"{self.axis.name} = {self.value:.4f} {unit} is within {NEAR_BOUND_SHARE:.0%} of its {self.side} search bound "
+                f"{bound:g} {unit} (range [{self.axis.low:g}, {self.axis.high:g}]): the best layout may lie beyond it; "
+                "widen that bound in the experiment")
 
 
 @dataclass(frozen=True)
@@ -107,6 +126,20 @@ class DesignSpace:
             k = "xyz".index(axis.axis)
             low[k], high[k] = axis.low, axis.high
         return bounds
+
+    def near_bounds(self, values) -> list[NearBound]:
+        """The moving axes whose value in `values` lies within `NEAR_BOUND_SHARE` of the axis's
+        range from a bound, inside the range (an angle axis spanning a full turn has no bound)."""
+        found = []
+        for axis, value in zip(self.axes, np.asarray(values, float)):
+            width = axis.high - axis.low
+            if axis.axis in ("roll", "pitch", "yaw") and width >= FULL_TURN:
+                continue
+            if axis.low <= value <= axis.low + NEAR_BOUND_SHARE * width:
+                found.append(NearBound(axis, float(value), "lower"))
+            elif axis.high - NEAR_BOUND_SHARE * width <= value <= axis.high:
+                found.append(NearBound(axis, float(value), "upper"))
+        return found
 
     def to_unit(self, values) -> np.ndarray:
         return (np.asarray(values, float) - self.low) / (self.high - self.low)

@@ -11,7 +11,7 @@ writes, for one evaluated candidate, into a folder:
     <map>.stl, <map>_E.stl  collision_map, force_map, infeasible_map for D and for E
     floorplan.png         top view: moves, pulleys, feasible workspace by usable height
     report.md             volumes before and after, and each change in plain words
-    summary.json          the `evaluate` summary of the bundled scene.yaml
+    summary.json          the `evaluate` summary of the bundled scene.yaml, baseline volumes, moves
     bundle.json           what the export wrote (so that a later export can replace it cleanly)
 
 The bundle is built whole in a temporary folder beside the target and then swapped in (its
@@ -24,6 +24,7 @@ refused, as is everything else that is wrong, before the folder is created.
 
 import json
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,7 +33,7 @@ import optuna
 import sqlalchemy
 
 from mss.conditions import map_sets, reported, volume_labels
-from mss.evaluate import Evaluator, evaluate
+from mss.evaluate import Evaluator, check_points, evaluate
 from mss.files import staged_folder, write_atomic, write_text_atomic
 from mss.lab_files import lab_urdf, planning_scene_text
 from mss.maps import map_meshes, write_stl
@@ -44,7 +45,7 @@ from .errors import RunDirError, UsageError
 from .experiment import load_experiment
 from .floorplan import MOVE_TOLERANCE, floorplan_png
 from .journal import STUDY_NAME, Candidate, Journal, default_storage, describe_difference, read_only_url
-from .objective import objective_volumes
+from .objective import objective_volumes, required_points
 from .optimise import read_run_info
 from .outputs import json_bytes, summary
 from .run import Run, RunSettings, best_candidate, run_meta
@@ -218,20 +219,22 @@ def export_bundle(view: RunView, candidate: Candidate, out) -> ExportResult:
         save_scene(bundled, scene_path)
         scene = load_scene(scene_path)
         maps = evaluate(scene)
+        baseline_maps = Evaluator().evaluate(view.scene)
+        before, after = baseline_maps.volumes, maps.volumes
+        moves = layout_moves(view.scene, scene)
+        near = [] if candidate.id == 0 else view.space.near_bounds(candidate.values)
         data = summary(maps, scene.name, scene_path, "fast")
-        data["run"] = {"run_dir": str(view.run_dir.resolve()), "experiment": str(view.experiment_path), "candidate": candidate.id}
-        write_atomic(staging / "summary.json", json_bytes(data))
+        data["run"] = {"run_dir": _relative(view.run_dir, out), "experiment": _relative(view.experiment_path, out), "candidate": candidate.id}
+        write_atomic(staging / "summary.json", json_bytes(bundle_summary(data, before, moves, near)))
         write_text_atomic(staging / "mss.urdf", build_urdf(scene))
         stl_maps = map_meshes(maps, coupling_offset=scene.mss.coupling_offset)
         for stem, mesh in stl_maps.items():
             write_stl(mesh, staging / f"{stem}.stl")
         write_lab_files(staging, scene, stl_maps)
 
-        baseline_maps = Evaluator().evaluate(view.scene)
-        before, after = baseline_maps.volumes, maps.volumes
         recorded = objective_volumes(maps, view.experiment.objective.region)
         reproduces = all(recorded[k] == candidate.volumes.get(k) for k in recorded)
-        changes = describe_changes(view.scene, scene)
+        changes = [move["words"] for move in moves]
         box = maps.grid.box_volume
         title = f"{scene.name}: candidate {candidate.id} of run {view.run_dir.resolve().name}"
         subtitle = (
@@ -239,8 +242,10 @@ def export_bundle(view: RunView, candidate: Candidate, out) -> ExportResult:
             f"({before['feasible'] / box:.1%} \u2192 {after['feasible'] / box:.1%} of the {box:.2f} m\u00b3 workspace)\n"
             + ", ".join(f"{c.words} {before[c.set_name]:.2f} \u2192 {after[c.set_name]:.2f} m\u00b3" for c in reported())
         )
-        write_atomic(staging / "floorplan.png", floorplan_png(view.scene, scene, maps, title, subtitle))
-        report = report_markdown(view, candidate, scene, before, after, changes, reproduces, recorded, box, list(mesh_sources))
+        required = required_points(scene, view.experiment.constraints.required_feasible)
+        shown = (required, check_points(scene, required).feasible) if len(required) else None
+        write_atomic(staging / "floorplan.png", floorplan_png(view.scene, scene, maps, title, subtitle, shown))
+        report = report_markdown(view, candidate, scene, before, after, changes, reproduces, recorded, box, list(mesh_sources), out, near)
         write_text_atomic(staging / "report.md", report)
         _write_manifest(staging, view, candidate, sorted(set(files) | set(previous)))  # last in: nothing unlisted
 
@@ -325,19 +330,38 @@ def pulley_change(name: str, before, after) -> str | None:
     return f"move pulley {name} {_join(shift)}" if shift else None
 
 
-def describe_changes(baseline: Scene, layout: Scene) -> list[str]:
-    """Every change from `baseline` to `layout`, in plain words, obstacles first, then pulleys."""
-    changes = []
+def layout_moves(baseline: Scene, layout: Scene) -> list[dict]:
+    """Every change from `baseline` to `layout` (obstacles first, then pulleys): what moved, from
+    where to where (lab frame, m and rad) and in plain words; for summary.json and report.md."""
+    moves = []
     for obstacle in layout.obstacles:
-        words = obstacle_change(obstacle.name, baseline.obstacle(obstacle.name).pose, obstacle.pose)
+        before = baseline.obstacle(obstacle.name).pose
+        words = obstacle_change(obstacle.name, before, obstacle.pose)
         if words:
-            changes.append(words)
+            poses = {key: {"xyz": list(p.xyz), "rpy": list(p.rpy)} for key, p in (("from", before), ("to", obstacle.pose))}
+            moves.append({"obstacle": obstacle.name, **poses, "words": words})
     before = {p.name: p.position for p in baseline.mss.pulleys}
     for pulley in layout.mss.pulleys:
         words = pulley_change(pulley.name, before[pulley.name], pulley.position)
         if words:
-            changes.append(words)
-    return changes
+            moves.append({"pulley": pulley.name, "from": list(before[pulley.name]), "to": list(pulley.position), "words": words})
+    return moves
+
+
+def bundle_summary(data: dict, before: dict, moves: list[dict], near_bounds) -> dict:
+    """summary.json of a bundle: the `evaluate` summary of scene.yaml (its `volume_m3` is the
+    layout's), then the baseline's volumes, the moves and the design values at a search bound.
+    Hook for issue 12: the safe map's over-reach bound joins these keys once safe maps land."""
+    return data | {
+        "baseline_volume_m3": before,
+        "moves": moves,
+        "near_bounds": [near.words for near in near_bounds],
+    }
+
+
+def _relative(path, out: Path) -> str:
+    """`path` relative to the bundle folder `out` (report.md names no absolute path)."""
+    return Path(os.path.relpath(Path(path).resolve(), Path(out).resolve())).as_posix()
 
 
 def _pose_words(pose) -> str:
@@ -349,13 +373,15 @@ def _pose_words(pose) -> str:
     return text
 
 
-def report_markdown(view, candidate, scene, before, after, changes, reproduces, recorded, box, meshes) -> str:
-    """report.md: what the bundle is, the volumes before and after, and the changes in words."""
+def report_markdown(view, candidate, scene, before, after, changes, reproduces, recorded, box, meshes, out, near_bounds=()) -> str:
+    """report.md: what the bundle is, the volumes before and after, the changes in words and a
+    warning for each design value at a search bound; paths relative to the bundle folder `out`."""
     run = view.run_dir.resolve()
     lines = [
         f"# Lab layout for the MSS: candidate {candidate.id} of run `{run.name}`",
         "",
-        f"Run folder `{run}`, experiment `{view.experiment_path}`, scene `{view.experiment.scene}`; "
+        f"Run folder `{_relative(run, out)}`, experiment `{_relative(view.experiment_path, out)}`, "
+        f"scene `{_relative(view.experiment.scene, out)}` (paths from this folder); "
         f"candidate {candidate.id} (generation {candidate.generation}), status {candidate.status}.",
         "",
         f"## Volumes (positions of the cable attachment point D, {box:.2f} m^3 workspace)",
@@ -371,6 +397,7 @@ def report_markdown(view, candidate, scene, before, after, changes, reproduces, 
         lines += ["", f"The search maximised the feasible volume inside the objective's region: {recorded['feasible_m3']:.3f} m^3 here."]
     lines += ["", "## Changes", ""]
     lines += [f"- {change}" for change in changes] or ["- none: this is the scene as it is"]
+    lines += [f"\n**Warning**: {near.words}." for near in near_bounds]
     moved = [o for o in scene.obstacles if o.pose != view.scene.obstacle(o.name).pose]
     moved_pulleys = [p for p in scene.mss.pulleys if tuple(p.position) != next(q.position for q in view.scene.mss.pulleys if q.name == p.name)]
     if moved or moved_pulleys:
@@ -394,10 +421,10 @@ def report_markdown(view, candidate, scene, before, after, changes, reproduces, 
         f"- {', '.join(f'`{stem}.stl`' for stem in map_sets())}: closed non-feasibility maps (lab frame, metres) for the position of D",
         f"- {', '.join(f'`{stem}_E.stl`' for stem in map_sets())}: the same for the coupling point E ({scene.mss.coupling_offset:.3f} m below D)",
         "- `floorplan.png`: top view with the moves and the feasible workspace by usable height",
-        "- `summary.json`: the `mss-layout evaluate` summary of `scene.yaml`",
+        "- `summary.json`: the `mss-layout evaluate` summary of `scene.yaml`, the baseline's volumes, the moves",
         "",
     ]
     return "\n".join(lines)
 
 
-__all__ = ["RunView", "open_run", "choose_candidate", "check_out_folder", "export_bundle", "describe_changes", "ExportResult"]
+__all__ = ["RunView", "open_run", "choose_candidate", "check_out_folder", "export_bundle", "layout_moves", "ExportResult"]

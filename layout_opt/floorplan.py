@@ -2,9 +2,11 @@
 
 It shows the workspace box, every obstacle's footprint (the union of its triangles projected
 on the floor), the original position of each moved obstacle as a dashed outline and its new one
-filled, with an arrow between their centres, the pulleys (original hollow, new filled, with
-arrows), and the feasible workspace shaded per xy column by the share of the column's height
-at which D is feasible. Colours of moved obstacles match the rerun recording.
+filled, with an arrow from its old to its new pose origin (the move `report.md` gives in
+words; the origins are marked +), the pulleys (original hollow, new filled, with arrows), the
+experiment's required points (stars: green feasible, red not), and the feasible workspace shaded
+per xy column by the share of the column's height at which D is feasible. Colours of moved
+obstacles match the rerun recording.
 """
 
 import io
@@ -59,8 +61,18 @@ def _moved(before: Obstacle, after: Obstacle) -> bool:
     return not np.allclose(before.pose.xyz + before.pose.rpy, after.pose.xyz + after.pose.rpy, rtol=0, atol=MOVE_TOLERANCE)
 
 
-def floorplan_png(baseline: Scene, layout: Scene, maps: FeasibilityMaps, title: str, subtitle: str = "") -> bytes:
-    """The PNG bytes of the floor plan of `layout` (moves relative to `baseline`); `maps` of `layout`."""
+def floorplan_png(baseline: Scene, layout: Scene, maps: FeasibilityMaps, title: str, subtitle: str = "", required=None) -> bytes:
+    """The PNG bytes of `floorplan_figure`."""
+    fig = floorplan_figure(baseline, layout, maps, title, subtitle, required)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png")
+    plt.close(fig)
+    return buffer.getvalue()
+
+
+def floorplan_figure(baseline: Scene, layout: Scene, maps: FeasibilityMaps, title: str, subtitle: str = "", required=None):
+    """The floor plan of `layout` (moves relative to `baseline`; `maps` of `layout`) as a
+    matplotlib figure; `required`: (points (N, 3) [m], feasible (N,) bool) to draw, or None."""
     fig, ax = plt.subplots(figsize=(11, 9), dpi=130)
     grid = maps.grid
     share = usable_height_share(maps)
@@ -91,9 +103,11 @@ def floorplan_png(baseline: Scene, layout: Scene, maps: FeasibilityMaps, title: 
                                 label=None if moved_labelled else "original position (dashed)"))
             ax.add_patch(_patch(shape, facecolor=colour, alpha=0.85, edgecolor="black", linewidth=1.0, zorder=4,
                                 label=None if moved_labelled else "new position (filled)"))
-            start = np.asarray(old_shape.centroid.coords[0])
-            if np.linalg.norm(centre - start) > 0.02:
-                ax.annotate("", xy=centre, xytext=start, zorder=6,
+            start, end = np.array(original.pose.xyz[:2]), np.array(obstacle.pose.xyz[:2])
+            ax.plot(*np.array([start, end]).T, marker="+", markersize=11, markeredgewidth=1.8, color="black", linestyle="none",
+                    zorder=6, label=None if moved_labelled else "pose origin, old and new")
+            if np.linalg.norm(end - start) > 0.02:
+                ax.annotate("", xy=end, xytext=start, zorder=6,
                             arrowprops=dict(arrowstyle="-|>", color="black", linewidth=1.8, shrinkA=0, shrinkB=0, mutation_scale=18))
             moved_labelled = True
             weight = "bold"
@@ -129,6 +143,16 @@ def floorplan_png(baseline: Scene, layout: Scene, maps: FeasibilityMaps, title: 
         ax.annotate(text, xy=new[:2], xytext=(-8 if inward else 8, 9), textcoords="offset points", ha="right" if inward else "left",
                     fontsize=9, color=PULLEY_COLOUR, zorder=8, bbox=dict(boxstyle="round,pad=0.2", facecolor="white", edgecolor="none", alpha=0.8))
 
+    if required is not None and len(required[0]):
+        points, feasible = np.asarray(required[0], float), np.asarray(required[1], bool)
+        for ok, colour, label in ((True, "#1e8449", "required point, feasible"), (False, "#c0392b", "required point, NOT feasible")):
+            if (feasible == ok).any():
+                ax.plot(*points[feasible == ok, :2].T, marker="*", markersize=15, color=colour, markeredgecolor="black",
+                        linestyle="none", zorder=9, label=label)
+        for point in points:
+            ax.annotate(f"z {point[2]:.2f} m", xy=point[:2], xytext=(9, -10), textcoords="offset points", fontsize=8, zorder=9)
+        everything.append(points[:, :2])
+
     corners = np.concatenate(everything)
     low, high = corners.min(axis=0) - 0.5, corners.max(axis=0) + 0.5
     ax.set_xlim(low[0], high[0])
@@ -141,10 +165,7 @@ def floorplan_png(baseline: Scene, layout: Scene, maps: FeasibilityMaps, title: 
     ax.set_title(title + (f"\n{subtitle}" if subtitle else ""), fontsize=11)
     ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.07), ncol=4, fontsize=9, frameon=False)
     fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    plt.close(fig)
-    return buffer.getvalue()
+    return fig
 
 
 def _labels(ax) -> list[str]:

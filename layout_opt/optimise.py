@@ -288,13 +288,17 @@ def _finish(run: Run, run_dir: Path, candidates, console: Console) -> Outcome:
         versus = "the baseline has no feasible volume"
     else:
         versus = f"the baseline is {candidates[0].status}, so it has no volume"
+    on_bounds = [] if best.id == 0 else run.space.near_bounds(best.values)
+    warning = "".join(f"; warning: {near.words}" for near in on_bounds)
     console.print(
         f"best: candidate {best.id}, feasible {best.volumes['feasible_m3']:.3f} m^3 ({versus}); "
-        f"{evaluated} evaluated, {len(candidates) - evaluated} rejected; wrote {run_dir}/"
+        f"{evaluated} evaluated, {len(candidates) - evaluated} rejected; wrote {run_dir}/{warning}",
+        markup=False, highlight=False,
     )
     best_result = {
         "candidate": best.id, "values": dict(zip(run.space.names, best.values)), "volume_m3": best.volumes,
         "baseline_volume_m3": data["baseline_volume_m3"], "improvement_m3": data["improvement_m3"],
         "improvement_ratio": data["improvement_ratio"], "scene": str(run_dir / "best" / "scene.yaml"),
+        "near_bounds": [{"axis": n.axis.name, "value": n.value, "side": n.side} for n in on_bounds],
     }
     return Outcome(0, result | {"best": best_result})

@@ -186,3 +186,26 @@ def test_export_json_names_the_bundle(run_dir, candidates, tmp_path, capsys):
     assert (result["command"], result["exit_status"], result["candidate"]) == ("export", 0, best.id)
     assert result["volume_m3"]["after"]["feasible"] == best.volumes["feasible_m3"]
     assert sorted(result["files"]) == sorted(json.loads((out / MANIFEST).read_text())["files"])
+
+
+def test_a_best_on_a_search_bound_is_flagged_and_the_report_has_relative_paths_only(tmp_path, capsys):
+    """An exhaustive 2 x 2 grid puts every candidate on its bounds."""
+    data = {**copy.deepcopy(EXPERIMENT), "optimiser": {"method": "exhaustive", "budget": 5, "seed": 0, "workers": 1}}
+    data["search"] = {"obstacles": {"block": {"x": [1.5, 4.5], "y": [1.5, 3.5]}}}
+    experiment = write_experiment(tmp_path / "lab", data)
+    run_dir, out = tmp_path / "runs" / "grid", tmp_path / "bundles" / "grid"
+    assert main(["optimise", str(experiment), "--out", str(run_dir), "--no-record"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.startswith("best: candidate") and last.count("; warning: block.") == 2 and "search bound" in last
+    assert main(["export", str(run_dir), "--out", str(out)]) == 0
+    report = (out / "report.md").read_text()
+    assert report.count("**Warning**: block.") == 2 and "widen that bound in the experiment" in report
+    assert str(tmp_path) not in report and "Run folder `../../runs/grid`" in report
+    assert "experiment `../../lab/experiment.yaml`" in report
+    summary = json.loads((out / "summary.json").read_text())
+    best = open_run(run_dir).candidates[summary["run"]["candidate"]]
+    baseline = evaluate(load_scene(tmp_path / "lab" / "scene.yaml")).volumes
+    assert summary["baseline_volume_m3"] == baseline and summary["volume_m3"]["feasible"] == best.volumes["feasible_m3"]
+    (move,) = summary["moves"]
+    assert move["obstacle"] == "block" and move["to"]["xyz"][:2] == best.values and move["from"]["xyz"] == [3.0, 2.5, 0.0]
+    assert move["words"] in report and len(summary["near_bounds"]) == 2
