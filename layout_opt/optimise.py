@@ -15,6 +15,7 @@ import socket
 import sys
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rich.console import Console
 
@@ -24,13 +25,11 @@ from mss.grid import DEFAULT_MAX_POINTS, check_grid_size
 
 from .commands.outcome import Outcome
 from .errors import RunDirError, UsageError
-from .executors import make_executor
 from .experiment import load_experiment
-from .journal import check_storage_url
 from .progress import Counter
-from .recording import RECORDING_NAME, Recorder
-from .run import Run, RunSettings, best_candidate
-from .run_outputs import write_best, write_candidates_csv
+
+if TYPE_CHECKING:  # the search stack (Optuna, rerun, the evaluator) is imported where it runs
+    from .run import RunSettings
 
 
 RUN_INFO = "run.json"
@@ -85,7 +84,7 @@ def _refuse_if_in_use(run_dir: Path) -> None:
             raise RunDirError(f"--out: '{run_dir}' is in use by {holder}; wait until it ends, or choose another folder") from None
 
 
-def write_run_info(run_dir: Path, experiment_path: Path, experiment, settings: RunSettings, storage: str | None) -> None:
+def write_run_info(run_dir: Path, experiment_path: Path, experiment, settings: "RunSettings", storage: str | None) -> None:
     """RUN_DIR/run.json: which experiment, scene, settings and journal made the run.
 
     `storage` is null for the default journal, RUN_DIR/study.db, so that a moved RUN_DIR works.
@@ -101,6 +100,8 @@ def write_run_info(run_dir: Path, experiment_path: Path, experiment, settings: R
 
 def read_run_info(run_dir: Path) -> dict:
     """The run.json of RUN_DIR; `RunDirError` if RUN_DIR is not a run folder."""
+    from .run import RunSettings
+
     path = Path(run_dir) / RUN_INFO
     if not path.is_file():
         raise RunDirError(f"'{run_dir}' is not a run folder of mss-layout optimise (no {RUN_INFO})")
@@ -112,7 +113,7 @@ def read_run_info(run_dir: Path) -> dict:
         raise RunDirError(f"{path}: corrupted ({type(error).__name__}: {error}); the journal study.db may still be intact") from None
 
 
-def check_settings(settings: RunSettings, overrides: dict, experiment_path: Path, max_points: int) -> None:
+def check_settings(settings: "RunSettings", overrides: dict, experiment_path: Path, max_points: int) -> None:
     """Refuse settings that would hang or exhaust the machine, naming the flag or the file's key."""
 
     def refuse(key: str, problem: str, fix: str):
@@ -141,9 +142,11 @@ def check_settings(settings: RunSettings, overrides: dict, experiment_path: Path
             raise UsageError(f"--scheduler '{settings.scheduler}': not a scheduler address ({error}); give tcp://HOST:PORT or 'local'") from None
 
 
-def resumed_settings(run_dir: Path, info: dict, file_settings: RunSettings, overrides: dict, storage: str | None, console: Console):
+def resumed_settings(run_dir: Path, info: dict, file_settings: "RunSettings", overrides: dict, storage: str | None, console: Console):
     """(settings, storage) of a resume: those of run.json; a flag that differs is refused, except a
     larger --budget (an extension, announced)."""
+    from .run import RunSettings
+
     stored = RunSettings(**info["settings"])
     settings = stored
     for key, value in overrides.items():
@@ -215,6 +218,13 @@ def optimise(
 def _optimise(experiment_path, run_dir, overrides, resume, console, record, max_points, storage) -> Outcome:
     experiment, scene = load_experiment(experiment_path)
     check_grid_size(scene.workspace, max_points, experiment.scene)
+    # The search stack (Optuna, rerun, the evaluator) once the files are known to be good.
+    from .executors import make_executor
+    from .journal import check_storage_url
+    from .recording import RECORDING_NAME, Recorder
+    from .run import Run, RunSettings, best_candidate
+    from .run_outputs import write_best, write_candidates_csv
+
     settings = RunSettings(**(experiment.optimiser.model_dump() | overrides))
     info = read_run_info(run_dir) if resume and (run_dir / RUN_INFO).is_file() else None
     if info is not None:

@@ -13,9 +13,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 
 from mss.errors import InputFileError
-from mss.evaluate import check_points
 from mss.kinematics import platform_from_coupling
-from mss.path_check import check_path, read_path_csv
 from mss.validation import FileModel
 
 WORKSPACE_TOLERANCE = 1e-9  # [m] a row this close outside the workspace box still counts as inside
@@ -46,6 +44,8 @@ class PathVerdict(NamedTuple):
 
 def load_required_paths(experiment_path: Path, entries, scene, error: type[InputFileError]) -> tuple[PathRequirement, ...]:
     """Read every required path of an experiment; `error` (file, key, problem, fix) if one is unusable."""
+    from mss.path_check import read_path_csv  # with the checks: an experiment without paths needs neither
+
     requirements = []
     low, high = np.asarray(scene.workspace.min) - WORKSPACE_TOLERANCE, np.asarray(scene.workspace.max) + WORKSPACE_TOLERANCE
     for index, entry in enumerate(entries):
@@ -72,6 +72,9 @@ def load_required_paths(experiment_path: Path, entries, scene, error: type[Input
 
 def path_verdict(layout, requirement: PathRequirement) -> PathVerdict | None:
     """None if every move of the path is feasible in `layout`, else why not."""
+    from mss.evaluate import check_points
+    from mss.path_check import check_path
+
     rows = check_points(layout, requirement.points).feasible
     moves = len(requirement.points) - 1
     if not rows.all():

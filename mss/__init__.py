@@ -1,22 +1,31 @@
 """mss: the evaluator of one MSS lab layout (scene, kinematics, URDF, tension, collision, maps).
 
-Entry points: `load_scene(path)` reads and validates a scene file; `evaluate(scene)` gives the
-`FeasibilityMaps` of its workspace grid; `build_urdf(scene)` and `joint_configuration(scene, d)`
-give the reversed-tree URDF and the joint values that put D at `d`.
+Entry points: `load_scene(path)` reads and validates a scene file; `mss.evaluate.evaluate(scene)`
+gives the `FeasibilityMaps` of its workspace grid; `build_urdf(scene)` and
+`joint_configuration(scene, d)` give the reversed-tree URDF and the joint values that put D at `d`.
+
+The names below are imported on first use (PEP 562), so that reading a scene or refusing a bad
+one (`mss.scene`, `mss.errors`) does not import the evaluator stack (fcl, trimesh, cvxpy): the
+command line starts in a fraction of the time. (`mss.evaluate` is the module: its function of
+the same name is `mss.evaluate.evaluate`.)
 """
 
-from .evaluate import Evaluator, FeasibilityMaps, check_points, evaluate
-from .scene import Scene, load_scene, save_scene
-from .urdf import build_urdf, joint_configuration
+import importlib
 
-__all__ = [
-    "Evaluator",
-    "FeasibilityMaps",
-    "Scene",
-    "build_urdf",
-    "check_points",
-    "evaluate",
-    "joint_configuration",
-    "load_scene",
-    "save_scene",
-]
+_HOME = {  # exported name -> its module
+    "Evaluator": "evaluate",
+    "FeasibilityMaps": "evaluate",
+    "check_points": "evaluate",
+    "Scene": "scene",
+    "load_scene": "scene",
+    "save_scene": "scene",
+    "build_urdf": "urdf",
+    "joint_configuration": "urdf",
+}
+__all__ = sorted(_HOME)
+
+
+def __getattr__(name: str):
+    if name not in _HOME:
+        raise AttributeError(f"module 'mss' has no attribute '{name}'")
+    return getattr(importlib.import_module(f".{_HOME[name]}", __name__), name)

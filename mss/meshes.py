@@ -14,12 +14,14 @@ one body and builds each structure once.
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
-import trimesh
 
 from .errors import SceneError
+
+if TYPE_CHECKING:  # imported where a file is read: a refused path needs no trimesh
+    import trimesh
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
 MIN_FACE_AREA = 1e-12  # m^2 (after scaling): smaller faces are degenerate
@@ -33,7 +35,7 @@ class MeshStructures:
     processes) drops what was built, which may not pickle (embree, FCL) and is rebuilt there.
     """
 
-    def __init__(self, mesh: trimesh.Trimesh):
+    def __init__(self, mesh: "trimesh.Trimesh"):
         self.mesh = mesh
         self._built: dict = {}
 
@@ -55,14 +57,14 @@ class MeshStructures:
 class MeshBody:
     """A loaded, validated mesh (body frame, read-only) and the structures derived from it."""
 
-    mesh: trimesh.Trimesh
+    mesh: "trimesh.Trimesh"
     structures: MeshStructures = field(init=False)
 
     def __post_init__(self):
         object.__setattr__(self, "structures", MeshStructures(self.mesh))
 
 
-def load_mesh(path: Path, scale: float, file, key: str) -> trimesh.Trimesh:
+def load_mesh(path: Path, scale: float, file, key: str) -> "trimesh.Trimesh":
     """The validated mesh at `path` (absolute) scaled by `scale`; errors name `file` and `key`."""
     return load_mesh_body(path, scale, file, key).mesh
 
@@ -82,6 +84,8 @@ def load_mesh_body(path: Path, scale: float, file, key: str) -> MeshBody:
 
 @lru_cache(maxsize=64)
 def _load_cached(path: str, scale: float, _mtime_ns: int, _size: int, file: str, key: str):
+    import trimesh
+
     try:
         mesh = trimesh.load_mesh(path, process=False)  # processing would drop NaN vertices silently
     except OSError as exc:

@@ -9,19 +9,24 @@ Mesh paths are held absolute once loaded, and written relative to the file on sa
 import os
 import warnings
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import numpy as np
-import trimesh
 import yaml
 from pydantic import Field, field_validator, model_validator
 
 from .errors import SceneError
 from .files import write_text_atomic
 from .geometry import pose_matrix
-from .meshes import load_mesh
-from .shapes import SHAPES, Shape, shape_kind, shape_of
 from .validation import FileModel, Name, Real, read_yaml_mapping, validate
+
+if TYPE_CHECKING:  # imported where used: reading and refusing a file needs no trimesh or FCL
+    import trimesh
+
+    from .shapes import Shape
+
+# The obstacle keys that give its shape, in file order; `mss.shapes.SHAPES` maps each to a class.
+SHAPE_KEYS = ("mesh", "box", "cylinder", "sphere")
 
 Positive = Annotated[float, Field(strict=True, gt=0)]
 Vec3 = tuple[Real, Real, Real]
@@ -148,9 +153,9 @@ class Obstacle(FileModel):
 
     @model_validator(mode="after")
     def _one_shape(self):
-        given = [key for key in SHAPES if getattr(self, key) is not None]
+        given = [key for key in SHAPE_KEYS if getattr(self, key) is not None]
         if len(given) != 1:
-            raise ValueError(f"give exactly one of {', '.join(SHAPES)} (got {', '.join(given) or 'none'})")
+            raise ValueError(f"give exactly one of {', '.join(SHAPE_KEYS)} (got {', '.join(given) or 'none'})")
         if self.scale is not None and self.mesh is None:
             raise ValueError("scale applies to a mesh only")
         return self
@@ -158,11 +163,15 @@ class Obstacle(FileModel):
     @property
     def kind(self) -> str:
         """The file key of its shape: mesh, box, cylinder or sphere."""
+        from .shapes import shape_kind
+
         return shape_kind(self)
 
     @property
-    def shape(self) -> Shape:
+    def shape(self) -> "Shape":
         """Its shape in the body frame (a mesh's loaded body shared by every copy at any pose)."""
+        from .shapes import shape_of
+
         return shape_of(self)
 
     @property
@@ -170,11 +179,11 @@ class Obstacle(FileModel):
         """Body frame -> lab frame (4, 4)."""
         return self.pose.matrix
 
-    def local_mesh(self) -> trimesh.Trimesh:
+    def local_mesh(self) -> "trimesh.Trimesh":
         """The surface in the body frame; primitives tessellated (for display and meshing only)."""
         return self.shape.local_mesh()
 
-    def world_mesh(self) -> trimesh.Trimesh:
+    def world_mesh(self) -> "trimesh.Trimesh":
         """The surface in the lab frame."""
         return self.local_mesh().copy().apply_transform(self.transform)
 
@@ -240,6 +249,8 @@ def load_scene(path) -> Scene:
             obstacle["mesh"] = _resolve_mesh_path(path, obstacle["mesh"], f"obstacles[{index}].mesh")
     scene = validate(Scene, raw, path, SceneError)
     _check_sizes(scene, path)
+    from .meshes import load_mesh
+
     for index, obstacle in enumerate(scene.obstacles):
         if obstacle.mesh is not None:
             key = f"obstacles[{index}] ({obstacle.name}).mesh '{written_meshes[index]}'"

@@ -29,11 +29,12 @@ def register(sub):
 
 
 def run(args, console: Console) -> Outcome:
-    from mss.kinematics import platform_from_coupling
-    from mss.path_check import check_path, read_path_csv
     from mss.scene import load_scene
 
     scene = load_scene(args.scene)
+    from mss.kinematics import platform_from_coupling
+    from mss.path_check import check_path, read_path_csv
+
     path = read_path_csv(args.path)
     points = path.points if args.point == "D" else platform_from_coupling(path.points, scene.mss.coupling_offset)
     result = check_path(scene, points)

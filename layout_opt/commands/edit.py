@@ -18,25 +18,25 @@ def register(sub):
 
 
 def run(args, console: Console) -> int:
-    try:
-        from ..editor import Editor
-        from ..editor.app import free_save_path
-    except ModuleNotFoundError as error:
-        if error.name != "viser":
-            raise
-        raise UsageError("the editor needs viser, which is not installed (pip install 'mss-layout[editor]')") from None
     if not 0 <= args.port <= 65535:
         raise UsageError(f"--port: {args.port} is not a port number (0-65535)")
     if args.source.is_dir():
-        scene, experiment, default_save = _open_candidate(args)
+        scene, experiment, save_as = _open_candidate(args)
         original = None
     else:
         if args.candidate is not None:
             raise UsageError(f"--candidate: applies to a RUN_DIR; '{args.source}' is a scene file")
         scene, experiment = _open_scene(args)
         original = args.source
-        default_save = free_save_path(args.source.with_name(f"{args.source.stem}-edited.yaml"))
-    editor = Editor(scene, experiment, host=args.host, port=args.port, default_save=default_save, original=original)
+        save_as = args.source.with_name(f"{args.source.stem}-edited.yaml")
+    try:  # viser and the evaluator, once the input is known to be good
+        from ..editor import Editor
+        from ..editor.app import free_save_path
+    except ModuleNotFoundError as error:
+        if error.name != "viser":
+            raise
+        raise UsageError("the editor needs viser, which is not installed (pip install 'mss-layout[editor]')") from None
+    editor = Editor(scene, experiment, host=args.host, port=args.port, default_save=free_save_path(save_as), original=original)
     console.print(f"mss-layout edit: serving {scene.name} at {editor.url} (Ctrl-C to stop)")
     try:
         editor.server.sleep_forever()
@@ -61,7 +61,7 @@ def _open_scene(args):
 
 
 def _open_candidate(args):
-    from ..editor.app import free_save_path
+    """(layout, experiment, default save path) of the candidate of a RUN_DIR that args name."""
     from ..export import open_run
     from ..run import best_candidate
 
@@ -78,4 +78,4 @@ def _open_candidate(args):
         known = f"ids 0-{len(view.candidates) - 1}" if view.candidates else "no candidates yet"
         raise UsageError(f"--candidate {args.candidate}: no such candidate in {args.source} ({known})")
     run_dir = args.source.resolve()
-    return view.layout(candidate), view.experiment, free_save_path(run_dir.parent / f"{run_dir.name}-candidate-{candidate.id}.yaml")
+    return view.layout(candidate), view.experiment, run_dir.parent / f"{run_dir.name}-candidate-{candidate.id}.yaml"

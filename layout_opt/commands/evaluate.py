@@ -30,11 +30,7 @@ def register(sub):
 
 
 def run(args, console: Console) -> Outcome:
-    from mss.evaluate import evaluate
     from mss.scene import load_scene
-
-    from ..outputs import summary, write_evaluation
-    from ..progress import stage_progress
 
     if not (0 <= args.inflate < math.inf):
         raise UsageError(f"--inflate: must be a finite length >= 0 in metres, got {args.inflate}")
@@ -51,6 +47,11 @@ def run(args, console: Console) -> Outcome:
         raise UsageError(f"--inflate: {args.inflate:g} m is more than the workspace is long ({extent:g} m); give a margin of a few cm")
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out: '{args.out}' exists and is not a folder; choose another path")
+    from mss.evaluate import evaluate  # the evaluator stack, once the input is known to be good
+
+    from ..outputs import summary, write_evaluation
+    from ..progress import stage_progress
+
     with stage_progress(console, enabled=args.method == "reference") as progress:
         maps = evaluate(scene, args.method, progress=progress)
     exact = None

@@ -1,0 +1,90 @@
+"""Fast start-up: help and the refusals of bad input return before the evaluator stack is imported."""
+
+import json
+import os
+import subprocess
+import sys
+
+import yaml
+
+from layout_opt.cli import build_parser
+from tests.helpers import scene_dict, write_scene
+from tests.layout_opt.conftest import write_experiment
+
+# Top-level packages of the evaluator and search stack that none of these cases may import.
+HEAVY = ("fcl", "trimesh", "cvxpy", "clarabel", "casadi", "rerun", "optuna", "dask", "distributed",
+         "manifold3d", "scipy", "embreex", "skimage", "matplotlib", "sqlalchemy", "viser")
+
+# One fresh interpreter runs every case through the command line in turn and prints, per case, its
+# exit status and the heavy packages imported so far (the last line of stdout).
+DRIVER = """
+import json, sys
+from layout_opt.cli import main
+heavy, report = set(json.loads(sys.argv[1])), []
+for argv in json.loads(sys.argv[2]):
+    try:
+        status = main(argv)
+    except SystemExit as stop:
+        status = stop.code
+    report.append([status, sorted({name.split(".")[0] for name in sys.modules} & heavy)])
+print(json.dumps(report))
+"""
+
+
+def refusals(tmp_path) -> list[list[str]]:
+    """Command lines with bad input, each refused (exit 2) before any mesh is read."""
+    bad_yaml = tmp_path / "bad_yaml.yaml"
+    bad_yaml.write_text("name: lab\nmss: [\n")
+    misspelt = scene_dict()
+    misspelt["workspace"]["spacnig"] = misspelt["workspace"].pop("spacing")
+    missing_mesh = scene_dict()
+    missing_mesh["obstacles"][0]["mesh"] = "meshes/no_such_file.stl"
+    (tmp_path / "misspelt").mkdir()
+    (tmp_path / "missing_mesh").mkdir()
+    misspelt_scene = write_scene(tmp_path / "misspelt", misspelt)
+    missing_mesh_scene = write_scene(tmp_path / "missing_mesh", missing_mesh)
+    experiment = write_experiment(tmp_path / "experiment")
+    data = yaml.safe_load(experiment.read_text())
+    data["serach"] = data.pop("search")
+    experiment.write_text(yaml.safe_dump(data))
+    out, missing = str(tmp_path / "out"), str(tmp_path / "no_such_file.yaml")
+    return [
+        ["evaluate", str(bad_yaml), "--out", out],
+        ["evaluate", str(misspelt_scene), "--out", out],
+        ["evaluate", str(missing_mesh_scene), "--out", out],
+        ["evaluate", missing, "--out", out],
+        ["urdf", missing, "-o", str(tmp_path / "mss.urdf")],
+        ["check-path", missing, str(tmp_path / "path.csv")],
+        ["bench", missing],
+        ["edit", missing],
+        ["optimise", str(experiment), "--out", out],
+        ["optimise", missing, "--out", out],
+    ]
+
+
+def test_help_and_refusals_import_no_evaluator_stack(tmp_path):
+    commands = build_parser()._subparsers._group_actions[0].choices
+    helps = [["--help"]] + [[command, "--help"] for command in commands]
+    cases = helps + refusals(tmp_path)
+    finished = subprocess.run(
+        [sys.executable, "-c", DRIVER, json.dumps(HEAVY), json.dumps(cases)], capture_output=True,
+        text=True, env=os.environ | {"PYTHONPATH": os.getcwd()}, timeout=120, cwd=tmp_path,
+    )
+    assert finished.returncode == 0, finished.stderr
+    report = json.loads(finished.stdout.splitlines()[-1])
+    assert len(commands) >= 6
+    assert [status for status, _ in report] == [0] * len(helps) + [2] * (len(cases) - len(helps))
+    assert {" ".join(case[:2]): heavy for case, (_, heavy) in zip(cases, report) if heavy} == {}
+    assert not (tmp_path / "out").exists()  # refused before anything was written
+
+
+def test_lazy_exports_and_shape_keys_match_the_modules_they_stand_for():
+    import mss
+    from mss import evaluate, scene, shapes, urdf
+
+    homes = {"Evaluator": evaluate, "FeasibilityMaps": evaluate, "check_points": evaluate,
+             "Scene": scene, "load_scene": scene, "save_scene": scene, "build_urdf": urdf,
+             "joint_configuration": urdf}
+    assert sorted(mss.__all__) == sorted(homes)
+    assert all(getattr(mss, name) is getattr(module, name) for name, module in homes.items())
+    assert scene.SHAPE_KEYS == tuple(shapes.SHAPES)  # the file's keys, in the shapes' order
