@@ -29,7 +29,7 @@ from .experiment import load_experiment
 from .progress import Counter
 
 if TYPE_CHECKING:  # the search stack (Optuna, rerun, the evaluator) is imported where it runs
-    from .run import RunSettings
+    from .run import Run, RunSettings
 
 
 RUN_INFO = "run.json"
@@ -222,8 +222,7 @@ def _optimise(experiment_path, run_dir, overrides, resume, console, record, max_
     from .executors import make_executor
     from .journal import check_storage_url
     from .recording import RECORDING_NAME, Recorder
-    from .run import Run, RunSettings, best_candidate
-    from .run_outputs import write_best, write_candidates_csv
+    from .run import Run, RunSettings
 
     settings = RunSettings(**(experiment.optimiser.model_dump() | overrides))
     info = read_run_info(run_dir) if resume and (run_dir / RUN_INFO).is_file() else None
@@ -256,7 +255,7 @@ def _optimise(experiment_path, run_dir, overrides, resume, console, record, max_
         lock.close()
 
 
-def _search(run: Run, executor, recorder, console: Console):
+def _search(run: "Run", executor, recorder, console: Console):
     already = {c.id for c in run.journal.candidates() if c.evaluated}
     with Counter(console, "optimise", run.settings.budget, "candidates", done=len(already)) as counter:
         seen = set(already)
@@ -276,13 +275,18 @@ def _search(run: Run, executor, recorder, console: Console):
 def _write_csv_if_readable(run_dir: Path, journal, axis_names) -> None:
     """candidates.csv after an interrupt, if the journal answers (a query cut short may leave the
     connection unusable; the journal itself is intact and a resume rewrites the CSV)."""
+    from .run_outputs import write_candidates_csv
+
     try:
         write_candidates_csv(run_dir / "candidates.csv", journal.candidates(), axis_names)
     except Exception:  # noqa: BLE001 - any failure here only postpones the CSV to the resume
         pass
 
 
-def _finish(run: Run, run_dir: Path, candidates, console: Console) -> Outcome:
+def _finish(run: "Run", run_dir: Path, candidates, console: Console) -> Outcome:
+    from .run import best_candidate
+    from .run_outputs import write_best, write_candidates_csv
+
     write_candidates_csv(run_dir / "candidates.csv", candidates, run.space.names)
     best = best_candidate(candidates)
     evaluated = sum(c.evaluated for c in candidates)
