@@ -41,7 +41,7 @@ def footprint(obstacle: Obstacle):
     return shapely.union_all(polygons, grid_size=1e-4).buffer(0)
 
 
-def _patch(shape, **style) -> PathPatch:
+def shape_patch(shape, **style) -> PathPatch:
     """A matplotlib patch of a shapely (multi)polygon, holes included."""
     vertices, codes = [], []
     for polygon in getattr(shape, "geoms", [shape]):
@@ -99,9 +99,9 @@ def floorplan_figure(baseline: Scene, layout: Scene, maps: FeasibilityMaps, titl
             colour = np.array(obstacle_colour(index)) / 255
             old_shape = footprint(original)
             everything.append(np.array(old_shape.bounds).reshape(2, 2))
-            ax.add_patch(_patch(old_shape, fill=False, edgecolor=colour, linestyle="--", linewidth=1.8, zorder=3,
+            ax.add_patch(shape_patch(old_shape, fill=False, edgecolor=colour, linestyle="--", linewidth=1.8, zorder=3,
                                 label=None if moved_labelled else "original position (dashed)"))
-            ax.add_patch(_patch(shape, facecolor=colour, alpha=0.85, edgecolor="black", linewidth=1.0, zorder=4,
+            ax.add_patch(shape_patch(shape, facecolor=colour, alpha=0.85, edgecolor="black", linewidth=1.0, zorder=4,
                                 label=None if moved_labelled else "new position (filled)"))
             start, end = np.array(original.pose.xyz[:2]), np.array(obstacle.pose.xyz[:2])
             ax.plot(*np.array([start, end]).T, marker="+", markersize=11, markeredgewidth=1.8, color="black", linestyle="none",
@@ -112,7 +112,7 @@ def floorplan_figure(baseline: Scene, layout: Scene, maps: FeasibilityMaps, titl
             moved_labelled = True
             weight = "bold"
         else:
-            ax.add_patch(_patch(shape, facecolor=FIXED_FILL, alpha=0.9, edgecolor="#555555", linewidth=1.0, zorder=4,
+            ax.add_patch(shape_patch(shape, facecolor=FIXED_FILL, alpha=0.9, edgecolor="#555555", linewidth=1.0, zorder=4,
                                 hatch="//", label=None if fixed_labelled else "fixed obstacle"))
             fixed_labelled = True
             weight = "normal"

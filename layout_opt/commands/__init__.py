@@ -3,6 +3,6 @@
 A command's `register` adds its parser and sets `run(args, console) -> exit status`.
 """
 
-from . import bench, check_path, edit, evaluate, export, optimise, urdf
+from . import bench, check_path, compare, edit, evaluate, export, optimise, urdf
 
-COMMANDS = (evaluate, optimise, export, edit, urdf, bench, check_path)
+COMMANDS = (evaluate, optimise, export, compare, edit, urdf, bench, check_path)

@@ -1,0 +1,44 @@
+"""`mss-layout compare A B`: two layouts' volumes side by side and where B gains or loses
+feasible positions (STL maps and a plan); a side is a scene file, RUN_DIR (its best) or RUN_DIR:ID."""
+
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from .outcome import Outcome, add_json_flag
+
+
+def register(sub):
+    p = sub.add_parser("compare", help="two layouts side by side: volumes, and where B gains or loses feasible positions (STL, PNG plan)")
+    p.add_argument("a", metavar="A", help="scene YAML file, RUN_DIR (the run's best) or RUN_DIR:ID (a candidate)")
+    p.add_argument("b", metavar="B", help="the same for the layout compared with A")
+    p.add_argument("--out", type=Path, required=True, help="folder for comparison.json, gained_feasible.stl, lost_feasible.stl, difference.png")
+    add_json_flag(p)
+    p.set_defaults(run=run)
+
+
+def run(args, console: Console) -> Outcome:
+    from mss.conditions import volume_labels
+
+    from ..compare import compare, read_side, write_comparison
+    from ..errors import UsageError
+
+    if args.out.exists() and not args.out.is_dir():
+        raise UsageError(f"--out: '{args.out}' exists and is not a folder; choose another path")
+    comparison = compare(read_side(args.a, "A"), read_side(args.b, "B"))
+    result = write_comparison(comparison, args.out)
+    table = Table(title=f"A: {comparison.a.what}\nB: {comparison.b.what}")
+    for column in ("set", "A [m^3]", "B [m^3]", "B - A [m^3]"):
+        table.add_column(column, justify="left" if column == "set" else "right")
+    for key, label in volume_labels():
+        a, b = result["a"]["volume_m3"][key], result["b"]["volume_m3"][key]
+        table.add_row(label, f"{a:.3f}", f"{b:.3f}", f"{b - a:+.3f}")
+    console.print(table)
+    gained, lost = result["gained_feasible"], result["lost_feasible"]
+    console.print(
+        f"B gains {gained['volume_m3']:.3f} m^3 ({gained['points']} grid points) and loses {lost['volume_m3']:.3f} m^3 "
+        f"({lost['points']} grid points) of feasible positions of D; wrote {args.out}/",
+        markup=False, highlight=False,
+    )
+    return Outcome(0, {"out": str(args.out), **result})
