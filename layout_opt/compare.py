@@ -17,13 +17,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mss.evaluate import FeasibilityMaps, evaluate
-from mss.files import staged_folder, write_atomic
-from mss.maps import map_mesh, write_stl
 from mss.scene import Scene, load_scene
 
 from .errors import UsageError
-from .outputs import json_bytes
 
 FILES = ("comparison.json", "gained_feasible.stl", "lost_feasible.stl", "difference.png")
 
@@ -37,8 +33,8 @@ class Side(NamedTuple):
 class Comparison(NamedTuple):
     a: Side
     b: Side
-    maps_a: FeasibilityMaps
-    maps_b: FeasibilityMaps
+    maps_a: object  # mss.evaluate.FeasibilityMaps (imported when evaluating, after the input is checked)
+    maps_b: object
 
     @property
     def gained(self) -> np.ndarray:
@@ -62,8 +58,6 @@ class Comparison(NamedTuple):
 
 def read_side(text: str, role: str) -> Side:
     """The layout named by `text` (a scene file, RUN_DIR or RUN_DIR:ID); `role` "A" or "B" for messages."""
-    from .export import choose_candidate, open_run
-
     path = Path(text)
     if path.is_file():
         return Side(text, f"scene {text}", load_scene(path))
@@ -74,6 +68,8 @@ def read_side(text: str, role: str) -> Side:
         run_dir, candidate_id = Path(run_text), int(id_text)
     else:
         raise UsageError(f"{role}: '{text}' is neither a scene file nor RUN_DIR or RUN_DIR:ID of an optimise run")
+    from .export import choose_candidate, open_run
+
     view = open_run(run_dir)
     candidate = choose_candidate(view, candidate_id)
     return Side(text, f"candidate {candidate.id} of run {run_dir}", view.layout(candidate))
@@ -81,6 +77,8 @@ def read_side(text: str, role: str) -> Side:
 
 def compare(a: Side, b: Side) -> Comparison:
     """Evaluate both sides; refused (UsageError) unless they share the workspace grid."""
+    from mss.evaluate import evaluate
+
     grids = [(tuple(s.scene.workspace.min), tuple(s.scene.workspace.max), tuple(s.scene.workspace.spacing)) for s in (a, b)]
     if grids[0] != grids[1]:
         raise UsageError(
@@ -92,6 +90,11 @@ def compare(a: Side, b: Side) -> Comparison:
 
 def write_comparison(comparison: Comparison, out) -> dict:
     """The files of the module docstring, built whole and swapped into `out`; returns the result."""
+    from mss.files import staged_folder, write_atomic
+    from mss.maps import map_mesh, write_stl
+
+    from .outputs import json_bytes
+
     result = comparison.result()
     grid = comparison.maps_a.grid
     with staged_folder(out) as staging:

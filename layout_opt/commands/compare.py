@@ -19,14 +19,15 @@ def register(sub):
 
 
 def run(args, console: Console) -> Outcome:
-    from mss.conditions import volume_labels
-
     from ..compare import compare, read_side, write_comparison
     from ..errors import UsageError
 
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out: '{args.out}' exists and is not a folder; choose another path")
-    comparison = compare(read_side(args.a, "A"), read_side(args.b, "B"))
+    comparison = compare(read_side(args.a, "A"), read_side(args.b, "B"))  # the evaluator stack is imported here
+
+    from mss.conditions import volume_labels
+
     result = write_comparison(comparison, args.out)
     table = Table(title=f"A: {comparison.a.what}\nB: {comparison.b.what}")
     for column in ("set", "A [m^3]", "B [m^3]", "B - A [m^3]"):

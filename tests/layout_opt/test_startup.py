@@ -59,6 +59,7 @@ def refusals(tmp_path) -> list[list[str]]:
         ["edit", missing],
         ["optimise", str(experiment), "--out", out],
         ["optimise", missing, "--out", out],
+        ["compare", str(misspelt_scene), missing, "--out", out],
     ]
 
 
