@@ -75,6 +75,11 @@ class Claims:
             )
             return taken.rowcount == 1
 
+    def clear(self) -> None:
+        """Drop every claim of the study (only when no other driver can be working in it)."""
+        with self.engine.begin() as db:
+            db.execute(self.table.delete().where(self.table.c.study == self.study))
+
     def release(self, item: str) -> None:
         t = self.table
         with self.engine.begin() as db:

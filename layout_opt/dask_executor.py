@@ -12,6 +12,7 @@ import hashlib
 import logging
 import uuid
 from concurrent.futures import CancelledError
+from contextlib import suppress
 from pathlib import Path
 
 from distributed import Client, LocalCluster, WorkerPlugin, as_completed, get_worker
@@ -24,6 +25,7 @@ from .executors import assess_candidate
 
 PLUGIN_NAME = "mss-layout-run"
 TASK_RETRIES = 2
+LOST_CLOSE_S = 2  # s to wait for a lost scheduler when closing
 
 
 class RunContextPlugin(WorkerPlugin):
@@ -57,7 +59,8 @@ class DaskExecutor:
     """A Dask client: on a `LocalCluster` of `workers` processes on 127.0.0.1, or on `scheduler`."""
 
     def __init__(self, space, experiment, workers: int, scheduler: str):
-        self.cluster, self.address = None, scheduler
+        self.cluster, self.address, self.lost = None, scheduler, False
+        self._log_levels = _quiet_distributed()
         try:
             if scheduler == "local":
                 self.cluster = LocalCluster(
@@ -81,12 +84,33 @@ class DaskExecutor:
             for future in as_completed(futures):
                 yield future.result()
         except (CancelledError, CommClosedError, OSError, TimeoutError) as error:
+            self.lost = True
             raise WorkersLost(
                 f"lost the Dask scheduler '{self.address}' ({type(error).__name__}); the journal keeps every finished "
                 "candidate: restart the scheduler and resume with --resume"
             ) from None
 
     def close(self):
-        self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
+        try:
+            if self.lost:  # nothing to say goodbye to: do not wait for the scheduler's reconnect timeouts
+                with suppress(TimeoutError, OSError, CommClosedError, CancelledError):
+                    self.client.close(timeout=LOST_CLOSE_S)
+                    if self.cluster is not None:
+                        self.cluster.close(timeout=LOST_CLOSE_S)
+                return
+            self.client.close()
+            if self.cluster is not None:
+                self.cluster.close()
+        finally:
+            for name, level in self._log_levels.items():
+                logging.getLogger(name).setLevel(level)
+
+
+def _quiet_distributed() -> dict[str, int]:
+    """Silence Dask's own loggers (a lost scheduler makes them print tracebacks while the client
+    retries); the run reports in one line itself. Returns the levels to restore."""
+    names = ["distributed", *(n for n in logging.root.manager.loggerDict if n.startswith("distributed."))]
+    levels = {name: logging.getLogger(name).level for name in names}
+    for name in names:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+    return levels

@@ -30,7 +30,6 @@ from pathlib import Path
 
 import numpy as np
 import optuna
-import sqlalchemy
 
 from mss.conditions import map_sets, reported, volume_labels
 from mss.evaluate import Evaluator, check_points, evaluate
@@ -44,7 +43,7 @@ from .design_space import DesignSpace
 from .errors import RunDirError, UsageError
 from .experiment import load_experiment
 from .floorplan import MOVE_TOLERANCE, floorplan_png
-from .journal import STUDY_NAME, Candidate, Journal, default_storage, describe_difference, read_only_url
+from .journal import JOURNAL_ERRORS, STUDY_NAME, Candidate, Journal, database_problem, default_storage, describe_difference, read_only_url
 from .objective import objective_volumes, required_points
 from .optimise import read_run_info
 from .outputs import json_bytes, summary
@@ -78,8 +77,7 @@ def _stored_meta(run_dir: Path, url: str) -> dict:
         study = optuna.load_study(study_name=STUDY_NAME, storage=url)
         meta = study.user_attrs.get("meta")
     except Exception as error:  # sqlite / sqlalchemy / optuna errors: all mean "not a readable journal"
-        first_line = (str(error).splitlines() or [type(error).__name__])[0]
-        raise RunDirError(f"{run_dir}/study.db: not a readable run journal ({first_line[:160]})") from None
+        raise RunDirError(f"{run_dir}/study.db: not a readable run journal ({database_problem(error)})") from None
     if not isinstance(meta, dict):
         raise RunDirError(f"{run_dir}/study.db: the journal names no run (no meta); it was not written by mss-layout optimise")
     return meta
@@ -111,9 +109,8 @@ def open_run(run_dir) -> RunView:
         )
     try:
         candidates = Journal(storage, meta, read_only=True).candidates()
-    except sqlalchemy.exc.SQLAlchemyError as error:  # e.g. a damaged page past the study's header
-        first_line = (str(error).splitlines() or [type(error).__name__])[0]
-        raise RunDirError(f"{run_dir}/study.db: the journal cannot be read ({first_line[:160]}); restore it from a copy") from None
+    except JOURNAL_ERRORS as error:  # e.g. a damaged page past the study's header
+        raise RunDirError(f"{run_dir}/study.db: the journal cannot be read ({database_problem(error)}); restore it from a copy") from None
     return RunView(run_dir, experiment_path, experiment, scene, space, settings, candidates)
 
 

@@ -54,6 +54,18 @@ class Candidate:
         return self.finished and not self.status.startswith("rejected")
 
 
+JOURNAL_ERRORS = (sqlalchemy.exc.SQLAlchemyError, optuna.exceptions.StorageInternalError)  # a database that fails
+
+
+def database_problem(error: Exception) -> str:
+    """One line on why the database failed (Optuna wraps SQLAlchemy's reason in a generic one)."""
+    if isinstance(error, optuna.exceptions.StorageInternalError) and error.__cause__ is not None:
+        error = error.__cause__
+    if isinstance(error, sqlalchemy.exc.DBAPIError) and error.orig is not None:
+        error = error.orig
+    return (str(error).splitlines() or [type(error).__name__])[0][:160]
+
+
 def check_storage_url(url: str) -> None:
     """Refuse a journal URL that cannot be used (malformed, or its database driver is missing)."""
     try:
@@ -110,13 +122,12 @@ class Journal:
             try:
                 stored = self._open(storage_url, read_only)
                 break
-            except (sqlalchemy.exc.SQLAlchemyError, RuntimeError, ValueError, KeyError) as error:
+            except (*JOURNAL_ERRORS, RuntimeError, ValueError, KeyError) as error:
                 racing = isinstance(error, sqlalchemy.exc.IntegrityError) or "already exists" in str(error)
                 if racing and attempt < OPEN_ATTEMPTS - 1:  # another driver created the schema at the same moment
                     time.sleep(0.2 * (attempt + 1))
                     continue
-                first_line = (str(error).splitlines() or [type(error).__name__])[0]
-                raise RunDirError(f"{storage_url}: not a readable mss-layout journal ({first_line}); use a new RUN_DIR") from None
+                raise RunDirError(f"{storage_url}: not a readable mss-layout journal ({database_problem(error)}); use a new RUN_DIR") from None
         if stored is None:
             if read_only:
                 raise RunDirError(f"{storage_url}: the journal names no run (no meta); it was not written by mss-layout optimise")

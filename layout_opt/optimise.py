@@ -13,6 +13,7 @@ import os
 import shutil
 import socket
 import sys
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -220,7 +221,7 @@ def _optimise(experiment_path, run_dir, overrides, resume, console, record, max_
     check_grid_size(scene.workspace, max_points, experiment.scene)
     # The search stack (Optuna, rerun, the evaluator) once the files are known to be good.
     from .executors import make_executor
-    from .journal import check_storage_url
+    from .journal import JOURNAL_ERRORS, check_storage_url, database_problem
     from .recording import RECORDING_NAME, Recorder
     from .run import Run, RunSettings
 
@@ -232,11 +233,15 @@ def _optimise(experiment_path, run_dir, overrides, resume, console, record, max_
     if storage is not None:
         check_storage_url(storage)
     run = Run(experiment, scene, settings)
+    held = [axis.name for axis in run.space.axes if axis.group == "obstacles"]
+    if settings.method == "refine" and held:
+        warnings.warn(f"--method refine moves pulleys only: {', '.join(held)} stay as the scene has them; use cmaes to move obstacles too")
+    run.sole_driver = storage is None  # RUN_DIR/study.db under RUN_DIR's lock: every older claim is a dead driver's
     before = {p.name for p in run_dir.iterdir()} if run_dir.is_dir() else None
     lock = prepare_run_dir(run_dir, resume)
     try:
         executor = None
-        with _undone_if_refused(run_dir, before, lambda: run.journal is None or not run.journal.candidates()):
+        with _undone_if_refused(run_dir, before, lambda: _journal_empty(run)):
             journal = run.open_journal(run_dir, storage)
             executor = make_executor(run.space, experiment, settings.workers, settings.executor, settings.scheduler)
             if info is None or settings != RunSettings(**info["settings"]):
@@ -247,12 +252,22 @@ def _optimise(experiment_path, run_dir, overrides, resume, console, record, max_
         except KeyboardInterrupt:
             _write_csv_if_readable(run_dir, journal, run.space.names)
             raise
+        except JOURNAL_ERRORS as error:  # a damaged page, a full disk under the journal
+            raise RunDirError(f"{journal.storage_url}: the journal failed ({database_problem(error)}); free the disk or restore the journal, then resume with --resume") from None
         finally:
             if recorder is not None:
                 recorder.close()
         return _finish(run, run_dir, candidates, console)
     finally:
         lock.close()
+
+
+def _journal_empty(run: "Run") -> bool:
+    """Nothing journaled yet (a journal that cannot be read counts as not empty: keep it)."""
+    try:
+        return run.journal is None or not run.journal.candidates()
+    except Exception:  # noqa: BLE001 - only decides whether to tidy up after a refusal
+        return False
 
 
 def _search(run: "Run", executor, recorder, console: Console):

@@ -84,6 +84,7 @@ class Run:
         self.relocation = RelocationEffort(scene, self.space.movable_obstacles)
         self.optimiser = make_optimiser(settings.method, self.space, settings.seed, settings.budget)
         self.on_finish = on_finish or (lambda candidate, best: None)
+        self.sole_driver = False  # True: no other driver shares the journal, so no claim in it is alive
 
     def open_journal(self, run_dir: Path, storage: str | None = None) -> Journal:
         """Create or reopen the journal (in `run_dir`, or at the database URL `storage`)."""
@@ -136,6 +137,8 @@ class Run:
         if executor is None:
             executor = make_executor(self.space, self.experiment, self.settings.workers, self.settings.executor, self.settings.scheduler)
         claims = Claims(self.journal.storage_url, STUDY_NAME)
+        if self.sole_driver:
+            claims.clear()  # a dead driver's claims (from another host too) need no wait for their heartbeat
         try:
             generation = 0
             while members := self._claimed_generation(generation, claims):

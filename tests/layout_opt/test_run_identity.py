@@ -143,3 +143,60 @@ def test_export_reads_the_journal_read_only(short_run, tmp_path, capsys):
     with pytest.raises(Exception) as caught:
         journal.propose(Candidate(len(journal.candidates()), 9, [3.0, 2.5]))
     assert "readonly" in str(caught.value.__cause__ or caught.value)
+
+
+def test_a_dead_drivers_claims_from_another_host_cost_no_wait(short_run, capsys, monkeypatch):
+    experiment, run_dir = short_run
+    with sqlite3.connect(run_dir / "study.db") as db:  # as left by a driver killed on another machine
+        for item in ("generation:2", "generation:3", "candidate:3", "candidate:4"):
+            db.execute("INSERT OR REPLACE INTO mss_layout_claims VALUES ('mss-layout', ?, 'elsewhere:4242:deadbeef', 1e12)", (item,))
+    import layout_opt.run
+
+    def no_waiting(seconds):
+        raise AssertionError("the resume waited for another driver's claim")
+
+    monkeypatch.setattr(layout_opt.run.time, "sleep", no_waiting)
+    assert _optimise(experiment, run_dir, "--resume", "--budget", 5) == 0, capsys.readouterr().err
+    assert _evaluated(run_dir) == 5
+
+
+def test_a_damaged_journal_page_is_refused_in_one_line(short_run, tmp_path, capsys):
+    experiment, run_dir = short_run
+    journal = run_dir / "study.db"
+    data = bytearray(journal.read_bytes())
+    data[2 * 4096: 2 * 4096 + 200] = bytes(range(200))  # a page of the schema, not the header
+    journal.write_bytes(bytes(data))
+    _refused(capsys, ("not a readable mss-layout journal",), run_dir, experiment, run_dir, "--resume")
+    before = folder_digest(tmp_path)
+    assert main(["export", str(run_dir), "--out", str(tmp_path / "bundle")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err and "study.db" in err
+    assert folder_digest(tmp_path) == before
+
+
+def test_a_failing_export_leaves_the_previous_bundle_whole(short_run, tmp_path, capsys, monkeypatch):
+    experiment, run_dir = short_run
+    bundle = tmp_path / "bundle"
+    assert main(["export", str(run_dir), "--out", str(bundle), "--candidate", "0"]) == 0
+    (tmp_path / "file").write_text("x")
+    capsys.readouterr()
+    import layout_opt.export
+
+    def full(*args, **kwargs):
+        raise OSError(28, "No space left on device", "floorplan.png")
+
+    monkeypatch.setattr(layout_opt.export, "floorplan_png", full)
+    for out in (bundle, tmp_path / "new" / "bundle", tmp_path / "file" / "bundle"):
+        before = folder_digest(tmp_path)
+        assert main(["export", str(run_dir), "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "Traceback" not in err and ("No space left" in err or "Not a directory" in err), err
+        assert folder_digest(tmp_path) == before
+
+
+def test_refine_on_a_search_that_moves_obstacles_says_they_stay(tmp_path, capsys):
+    data = copy.deepcopy(SMALL_EXPERIMENT)
+    data["search"]["pulleys"] = {"p1": {"z": [3.3, 3.7]}}
+    assert _optimise(write_experiment(tmp_path, data), tmp_path / "run", "--method", "refine", "--budget", 1) == 0
+    assert "warning: --method refine moves pulleys only: block.x, block.y stay as the scene has them" in capsys.readouterr().err
+
