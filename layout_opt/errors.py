@@ -13,3 +13,7 @@ class RunDirError(MssError):
 
 class WorkersLost(MssError):
     """The processes or the cluster evaluating candidates are gone; the journal keeps what finished."""
+
+
+class NoAdmissibleLayout(MssError):
+    """No layout within the search bounds meets the geometric constraints, after many draws."""

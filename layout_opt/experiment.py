@@ -100,7 +100,7 @@ class Objective(FileModel):
 
 
 class Optimiser(FileModel):
-    method: Literal["cmaes", "exhaustive", "refine"] = "cmaes"
+    method: Literal["auto", "cmaes", "exhaustive", "refine"] = "auto"
     budget: Annotated[int, Field(strict=True, ge=1)] = 300
     seed: Annotated[int, Field(strict=True, ge=0)] = 0
     workers: Annotated[int, Field(strict=True, ge=1)] = 1

@@ -58,7 +58,7 @@ def run_meta(experiment, settings: RunSettings, space: DesignSpace, optimiser: O
         "method": settings.method,
         "seed": settings.seed,
         "generation_size": optimiser.generation_size,
-    }
+    } | optimiser.shaping
 
 
 def told(candidates: list[Candidate]) -> list[Told]:
@@ -82,7 +82,7 @@ class Run:
         self.experiment, self.settings, self.journal = experiment, settings, None
         self.space = DesignSpace.from_experiment(experiment, scene)
         self.relocation = RelocationEffort(scene, self.space.movable_obstacles)
-        self.optimiser = make_optimiser(settings.method, self.space, settings.seed, settings.budget)
+        self.optimiser = make_optimiser(settings.method, self.space, settings.seed, settings.budget, experiment.constraints)
         self.on_finish = on_finish or (lambda candidate, best: None)
         self.sole_driver = False  # True: no other driver shares the journal, so no claim in it is alive
 

@@ -21,7 +21,7 @@ class Exhaustive(Optimiser):
     name = "exhaustive"
     generation_size = GENERATION_SIZE
 
-    def __init__(self, space, seed: int, budget: int, points: int | None = None):
+    def __init__(self, space, seed: int, budget: int, constraints=None, points: int | None = None):
         super().__init__(space, seed, budget)
         n = points or points_per_axis(budget, len(space.axes))
         axes = [np.linspace(axis.low, axis.high, n) for axis in space.axes]

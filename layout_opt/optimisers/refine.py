@@ -57,7 +57,7 @@ class Refine(Optimiser):
     name = "refine"
     generation_size = GENERATION_SIZE
 
-    def __init__(self, space, seed: int, budget: int):
+    def __init__(self, space, seed: int, budget: int, constraints=None):
         super().__init__(space, seed, budget)
         self.moving = [k for k, axis in enumerate(space.axes) if axis.group == "pulleys"]
         if not self.moving:

@@ -47,7 +47,7 @@ def test_contract_shape_loads_and_maps_to_scenes(tmp_path):
 
 def test_only_scene_is_required(tmp_path):
     experiment, _ = load_experiment(_write(tmp_path, {"scene": "scene.yaml", "search": {"pulleys": {"p2": {"z": [3.0, 3.8]}}}}))
-    assert experiment.optimiser.method == "cmaes" and experiment.optimiser.budget == 300
+    assert experiment.optimiser.method == "auto" and experiment.optimiser.budget == 300
 
 
 def _edited(path, value):
