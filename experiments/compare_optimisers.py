@@ -1,102 +1,143 @@
-"""Compare the optimisers on the same evaluation budget, and say what `refine` adds.
+"""Compare the optimisers on layout problems with known optima (benchmark_problems.py).
 
-Two problems on the bundled lab (pulley rails, obstacles where they are):
-- small: the heights of two opposite pulleys (2 axes), where an exhaustive grid of 21 x 21 is
-  the reference optimum; cmaes and refine get a tenth of its evaluations.
-- large: all four pulleys on their rails (12 axes, experiments/move_pulleys.yaml); each method
-  gets the same budget, and "cmaes+refine" spends the last generations of it refining cmaes's best.
+For every problem and method, five seeds, the best feasible volume found within 40, 80, 150 and
+300 evaluations, as a share of the known optimum: median and worst over the seeds.
 
-    python experiments/compare_optimisers.py [--budget 60] [--out /tmp/compare]
+    python experiments/compare_optimisers.py [--problems crate rails lab] [--seeds 5] [--jobs 2]
+    python experiments/compare_optimisers.py --establish [--problems ...] [--budget 4000]
 
-Prints one table per problem: method, evaluations, best feasible volume, gain over the baseline,
-share of the reference optimum (small problem), and wall time.
+`cmaes` and `refine` propose the same whatever the budget, so one run of the largest budget
+gives every smaller one (its first B evaluations); `auto` and `exhaustive` plan by the budget
+and get a run per budget. `lab` also gets `auto` at 2,000 (`--long`). `--establish` runs the long
+searches that give the known optima (experiments/known_optima.json): the exhaustive grid for
+`crate`, and for the others `auto` with a large budget from several seeds; a benchmark run that
+beats a known optimum is reported, and the table is taken against the better one.
 """
 
 import argparse
-import copy
+import json
+import statistics
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-import yaml
-
+import benchmark_problems
 from layout_opt.design_space import DesignSpace
 from layout_opt.experiment import load_experiment
-from layout_opt.optimisers.refine import GENERATION_SIZE as REFINE_GENERATION
-from layout_opt.run import RunSettings, best_candidate, run_to_end
-from mss.scene import load_scene, save_scene
+from layout_opt.run import RunSettings, run_to_end
 
 HERE = Path(__file__).resolve().parent
+KNOWN = HERE / "known_optima.json"
+BUDGETS = (40, 80, 150, 300)
+LONG = {"lab": 2000}
+BUDGET_FREE = ("cmaes", "refine")  # proposals independent of the budget
 
 
-def _run(experiment_file: Path, run_dir: Path, method: str, budget: int):
-    experiment, scene = load_experiment(experiment_file)
+def methods(problem: str) -> list[str]:
+    with_pulleys = problem != "crate"
+    return ["auto", "cmaes", "exhaustive"] + (["refine"] if with_pulleys else [])
+
+
+def run(task: tuple) -> dict:
+    """One run of (problem, method, budget, seed) in `folder`: the best-so-far curve."""
+    problem, method, budget, seed, folder = task
+    folder = Path(folder) / f"{problem}-{method}-{budget}-{seed}"
+    experiment, scene = load_experiment(benchmark_problems.write(problem, folder / "problem"))
     start = time.perf_counter()
-    candidates = run_to_end(experiment, scene, run_dir, RunSettings(method, budget, 0, 1))
-    return candidates, time.perf_counter() - start
+    candidates = run_to_end(experiment, scene, folder / "run", RunSettings(method, budget, seed, 1))
+    best, curve = 0.0, []
+    for candidate in candidates:
+        if candidate.evaluated:
+            if candidate.status == "ok":
+                best = max(best, candidate.volumes["feasible_m3"])
+            curve.append(best)
+    winner = max((c for c in candidates if c.status == "ok"), key=lambda c: c.volumes["feasible_m3"])
+    return {
+        "problem": problem, "method": method, "budget": budget, "seed": seed, "curve": curve,
+        "rejected": sum(c.status.startswith("rejected") for c in candidates),
+        "best_values": dict(zip(DesignSpace.from_experiment(experiment, scene).names, winner.values)),
+        "seconds": time.perf_counter() - start,
+    }
 
 
-def _write_experiment(folder: Path, data: dict, name: str) -> Path:
-    path = folder / f"{name}.yaml"
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
-    return path
+def tasks_for(problem: str, seeds: int, folder: Path, long: bool) -> list[tuple]:
+    tasks = []
+    for method in methods(problem):
+        budgets = [max(BUDGETS)] if method in BUDGET_FREE else list(BUDGETS)
+        if long and method == "auto" and problem in LONG:
+            budgets.append(LONG[problem])
+        for budget in budgets:
+            for seed in range(1 if method in ("exhaustive", "refine") else seeds):
+                tasks.append((problem, method, budget, seed, str(folder)))
+    return tasks
 
 
-def _row(label, candidates, seconds, baseline, reference=None):
-    best = best_candidate(candidates).volumes["feasible_m3"]
-    evaluated = sum(c.evaluated for c in candidates)
-    share = f"{100 * best / reference:.1f}%" if reference else "-"
-    return f"| {label} | {evaluated} | {best:.3f} | {100 * (best / baseline - 1):+.1f}% | {share} | {seconds:.0f} |"
+def share(results: list[dict], method: str, budget: int, known: float) -> str:
+    """'median / worst' % of the known optimum within `budget` evaluations, over the seeds."""
+    runs = [r for r in results if r["method"] == method and (r["budget"] == budget or (method in BUDGET_FREE and r["budget"] >= budget))]
+    if not runs:
+        return "-"
+    found = [100 * r["curve"][min(budget, len(r["curve"])) - 1] / known for r in runs]
+    if len(found) == 1:
+        return f"{found[0]:.1f}%"
+    return f"{statistics.median(found):.1f}% / {min(found):.1f}%"
 
 
-def _hybrid(experiment_file: Path, folder: Path, budget: int):
-    """cmaes for most of the budget, then refine from cmaes's best layout."""
-    refine_budget = 2 * REFINE_GENERATION
-    first, seconds = _run(experiment_file, folder / "hybrid_cmaes", "cmaes", budget - refine_budget)
-    experiment, _ = load_experiment(experiment_file)
-    best = best_candidate(first)
-    space = DesignSpace.from_experiment(experiment, load_scene(experiment.scene))
-    save_scene(space.layout(best.values, baseline=best.id == 0), folder / "hybrid_start.yaml")
-    data = yaml.safe_load(experiment_file.read_text())
-    data["scene"] = str(folder / "hybrid_start.yaml")
-    second, more = _run(_write_experiment(folder, data, "hybrid_refine"), folder / "hybrid_refine", "refine", refine_budget + 1)
-    return first + second[1:], seconds + more, best.volumes["feasible_m3"]
+def table(problem: str, results: list[dict], known: float) -> str:
+    budgets = list(BUDGETS) + ([LONG[problem]] if any(r["budget"] == LONG.get(problem) for r in results) else [])
+    lines = [f"| {problem} | " + " | ".join(str(b) for b in budgets) + " | rejected/run |", "| --- |" + " ---: |" * (len(budgets) + 1)]
+    for method in methods(problem):
+        mine = [r for r in results if r["method"] == method]
+        if not mine:
+            continue
+        rejected = statistics.median(r["rejected"] for r in mine if r["budget"] == max(r["budget"] for r in mine))
+        lines.append(f"| {method} | " + " | ".join(share(results, method, b, known) for b in budgets) + f" | {rejected:.0f} |")
+    return "\n".join(lines)
+
+
+def establish(problems: list[str], budget: int, seeds: int, folder: Path, jobs: int) -> None:
+    known = json.loads(KNOWN.read_text()) if KNOWN.exists() else {}
+    tasks = []
+    for problem in problems:
+        if problem == "crate":
+            tasks.append((problem, "exhaustive", 41 * 41 + 1, 0, str(folder)))
+        else:
+            tasks += [(problem, "auto", budget, seed, str(folder)) for seed in range(100, 100 + seeds)]
+    with ProcessPoolExecutor(jobs) as pool:
+        for result in pool.map(run, tasks):
+            found, entry = result["curve"][-1], known.get(result["problem"], {})
+            print(f"{result['problem']} {result['method']} {result['budget']} seed {result['seed']}: {found:.3f} m^3 ({result['seconds']:.0f} s)")
+            if found > entry.get("feasible_m3", 0.0):
+                how = f"{result['method']}, budget {result['budget']}, seed {result['seed']}"
+                known[result["problem"]] = {"feasible_m3": found, "found_by": how, "values": result["best_values"]}
+    KNOWN.write_text(json.dumps(known, indent=2) + "\n")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--budget", type=int, default=60, help="evaluations per method on the large problem")
-    parser.add_argument("--out", type=Path, default=Path(tempfile.mkdtemp(prefix="compare-")))
+    parser.add_argument("--problems", nargs="+", default=list(benchmark_problems.PROBLEMS), choices=list(benchmark_problems.PROBLEMS))
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--jobs", type=int, default=2, help="runs in parallel (each on one process)")
+    parser.add_argument("--no-long", action="store_true", help="skip auto at 2,000 evaluations on lab")
+    parser.add_argument("--establish", action="store_true", help="run the long searches for the known optima instead")
+    parser.add_argument("--budget", type=int, default=4000, help="with --establish: evaluations per long run")
+    parser.add_argument("--out", type=Path, default=Path(tempfile.mkdtemp(prefix="compare-", dir="/dev/shm" if Path("/dev/shm").is_dir() else None)))
     args = parser.parse_args()
-    args.out.mkdir(parents=True, exist_ok=True)
-    large = HERE / "move_pulleys.yaml"
-    data = yaml.safe_load(large.read_text())
-    data["scene"] = str((HERE / data["scene"]).resolve())
-    small = copy.deepcopy(data)
-    small["search"] = {"pulleys": {"p1": {"z": [3.2, 3.9]}, "p3": {"z": [3.2, 3.9]}}}
-    small_file = _write_experiment(args.out, small, "small")
-    header = "| method | evaluations | best feasible [m^3] | gain | of exhaustive optimum | time [s] |\n| --- | ---: | ---: | ---: | ---: | ---: |"
-
-    exhaustive, seconds = _run(small_file, args.out / "small_exhaustive", "exhaustive", 442)
-    baseline = exhaustive[0].volumes["feasible_m3"]
-    optimum = best_candidate(exhaustive).volumes["feasible_m3"]
-    print("small problem: p1.z and p3.z in [3.2, 3.9] m")
-    print(header)
-    print(_row("exhaustive 21x21", exhaustive, seconds, baseline, optimum))
-    for method in ("cmaes", "refine"):
-        candidates, seconds = _run(small_file, args.out / f"small_{method}", method, 44)
-        print(_row(method, candidates, seconds, baseline, optimum))
-
-    print(f"\nlarge problem: four pulleys on rails (12 axes), budget {args.budget}")
-    print(header)
-    for method in ("exhaustive", "cmaes", "refine"):
-        candidates, seconds = _run(large, args.out / f"large_{method}", method, args.budget)
-        baseline = candidates[0].volumes["feasible_m3"]
-        print(_row(method, candidates, seconds, baseline))
-    candidates, seconds, before = _hybrid(large, args.out, args.budget)
-    print(_row("cmaes+refine", candidates, seconds, baseline))
-    after = best_candidate(candidates).volumes["feasible_m3"]
-    print(f"\nrefine after cmaes: {before:.3f} -> {after:.3f} m^3 ({after - before:+.3f} m^3) with {2 * REFINE_GENERATION} of the {args.budget} evaluations")
+    if args.establish:
+        return establish(args.problems, args.budget, 3, args.out, args.jobs)
+    known = json.loads(KNOWN.read_text())
+    tasks = [t for p in args.problems for t in tasks_for(p, args.seeds, args.out, not args.no_long)]
+    with ProcessPoolExecutor(args.jobs) as pool:
+        results = list(pool.map(run, tasks))
+    (args.out / "results.json").write_text(json.dumps(results))
+    for problem in args.problems:
+        mine = [r for r in results if r["problem"] == problem]
+        best = max(r["curve"][-1] for r in mine)
+        reference = max(known[problem]["feasible_m3"], best)
+        note = f"; a run here found {best:.3f} m^3, above the known {known[problem]['feasible_m3']:.3f}" if best > known[problem]["feasible_m3"] else ""
+        print(f"\n{problem}: % of the known optimum {reference:.3f} m^3 (median / worst of {args.seeds} seeds){note}")
+        print(table(problem, mine, reference))
 
 
 if __name__ == "__main__":

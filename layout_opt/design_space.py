@@ -145,7 +145,8 @@ class DesignSpace:
         return (np.asarray(values, float) - self.low) / (self.high - self.low)
 
     def from_unit(self, unit) -> np.ndarray:
-        return self.low + np.asarray(unit, float) * (self.high - self.low)
+        """The design vector of unit-cube coordinates; [0, 1] maps into the bounds exactly (no rounding past them)."""
+        return np.clip(self.low + np.asarray(unit, float) * (self.high - self.low), self.low, self.high)
 
 
 def _read(scene: Scene, group: str, target: str, axis: str) -> float:

@@ -25,8 +25,8 @@ from mss.files import write_text_atomic
 from mss.grid import DEFAULT_MAX_POINTS, check_grid_size
 
 from .commands.outcome import Outcome
-from .errors import RunDirError, UsageError
-from .experiment import load_experiment
+from .errors import NoAdmissibleLayout, RunDirError, UsageError
+from .experiment import ExperimentError, load_experiment
 from .progress import Counter
 
 if TYPE_CHECKING:  # the search stack (Optuna, rerun, the evaluator) is imported where it runs
@@ -249,6 +249,8 @@ def _optimise(experiment_path, run_dir, overrides, resume, console, record, max_
         recorder = Recorder(run_dir / RECORDING_NAME, scene, run.space, experiment, name=run_dir.name) if record else None
         try:
             candidates = _search(run, executor, recorder, console)
+        except NoAdmissibleLayout as error:
+            raise ExperimentError(experiment_path, "constraints", str(error)) from None
         except KeyboardInterrupt:
             _write_csv_if_readable(run_dir, journal, run.space.names)
             raise

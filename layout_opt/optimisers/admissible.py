@@ -14,7 +14,8 @@ import numpy as np
 
 from ..errors import NoAdmissibleLayout
 
-DRAWS_PER_PROPOSAL = 30  # broken draws a generation may spend per admissible proposal
+DRAWS_PER_PROPOSAL = 30  # broken draws a generation may spend per admissible proposal ...
+FIRST_DRAWS = 300  # ... but it gives up after this many if not one was admissible
 REPAIR_STEPS = 6  # bisection steps: the repaired point is within 2^-6 of the segment's boundary
 
 
@@ -40,7 +41,7 @@ def admissible_proposals(draw: Callable, count: int, violation: Callable, anchor
     if anchor is not None and violation(anchor) is not None:
         anchor = None
     proposals, accepted, broken = [], [], Counter()
-    while len(accepted) < count and sum(broken.values()) < DRAWS_PER_PROPOSAL * count:
+    while len(accepted) < count and sum(broken.values()) < (DRAWS_PER_PROPOSAL * count if accepted else min(FIRST_DRAWS, DRAWS_PER_PROPOSAL * count)):
         values = draw()
         proposals.append(values)
         found = violation(values)

@@ -74,7 +74,7 @@ class Refine(Optimiser):
             solution = surrogate(x0=unit, lbx=np.maximum(unit - radius, 0.0), ubx=np.minimum(unit + radius, 1.0))
             values = np.array(start, float)
             values[self.moving] = self.space.from_unit(self._embed(np.array(solution["x"]).ravel()))[self.moving]
-            proposals.append(values)
+            proposals.append(np.clip(values, self.space.low, self.space.high))  # IPOPT relaxes its bounds by ~1e-8
         return proposals
 
     def _embed(self, moving_unit: np.ndarray) -> np.ndarray:

@@ -25,6 +25,9 @@ MOVING_EXPERIMENT = {
     "optimiser": {"method": "cmaes", "budget": 7, "seed": 0, "workers": 1},
 }
 
+# The default search (auto) on MOVING_EXPERIMENT's space: every stage within a budget of 14.
+AUTO_EXPERIMENT = MOVING_EXPERIMENT | {"optimiser": {"method": "auto", "budget": 14, "seed": 0, "workers": 1}}
+
 
 def write_experiment(folder: Path, data: dict | None = None) -> Path:
     write_scene(folder)

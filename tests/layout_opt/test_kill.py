@@ -9,7 +9,7 @@ import subprocess
 import sys
 import time
 
-from tests.layout_opt.conftest import write_experiment
+from tests.layout_opt.conftest import AUTO_EXPERIMENT, write_experiment
 
 BUDGET = "14"
 
@@ -41,7 +41,7 @@ def _rows(run_dir):
 
 
 def test_sigkill_at_random_moments_then_resume_loses_and_changes_nothing(tmp_path):
-    experiment = write_experiment(tmp_path)
+    experiment = write_experiment(tmp_path, AUTO_EXPERIMENT)  # the default search: every stage, rejections
     reference = tmp_path / "reference"
     assert _optimise(experiment, reference).wait(timeout=300) == 0
     run_dir = tmp_path / "killed"

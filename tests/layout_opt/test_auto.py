@@ -1,0 +1,100 @@
+"""The default search, auto: admissible proposals, stages, and the run guarantees it keeps."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from layout_opt.cli import main
+from layout_opt.constraints import first_violation
+from layout_opt.design_space import DesignSpace
+from layout_opt.experiment import load_experiment
+from layout_opt.optimisers import OPTIMISERS, Told, make_optimiser
+from layout_opt.optimisers.auto import Plan
+from layout_opt.optimisers.cma_es import CmaEs
+from layout_opt.run import best_candidate
+from tests.layout_opt.conftest import AUTO_EXPERIMENT, write_experiment
+from tests.layout_opt.test_run import outcome, run_in
+
+@pytest.fixture(scope="module")
+def auto_file(tmp_path_factory):
+    return write_experiment(tmp_path_factory.mktemp("auto"), AUTO_EXPERIMENT)
+
+
+@pytest.fixture(scope="module")
+def auto_run(auto_file):
+    return run_in(auto_file.parent / "run", auto_file, method="auto", budget=14)
+
+
+def _space(experiment_file):
+    experiment, scene = load_experiment(experiment_file)
+    return experiment, DesignSpace.from_experiment(experiment, scene)
+
+
+def test_every_evaluated_layout_is_admissible_and_the_budget_counts_evaluations(auto_run, auto_file):
+    candidates = auto_run
+    experiment, space = _space(auto_file)
+    assert sum(c.evaluated for c in candidates) == 14
+    for candidate in candidates[1:]:
+        broken = first_violation(space.layout(candidate.values), space.movable_obstacles, experiment.constraints)
+        if candidate.evaluated:
+            assert broken is None and candidate.volumes
+        else:
+            assert candidate.status == f"rejected:{broken.constraint}" and not candidate.volumes
+    assert any(not c.evaluated for c in candidates), "the test should see rejections: tighten the constraints"
+    # Every generation but the last evaluates a full set: the rejected draws were replaced.
+    plan = Plan.for_budget(len(space.axes), 14)
+    generations = sorted({c.generation for c in candidates})
+    assert sum(c.evaluated for c in candidates if c.generation == 1) == plan.sample
+    for generation in generations[2:-1]:
+        assert sum(c.evaluated for c in candidates if c.generation == generation) >= 4
+
+
+def test_auto_is_the_default_and_finds_as_much_as_cmaes_here(tmp_path, auto_run, auto_file):
+    experiment, _ = load_experiment(write_experiment(tmp_path, {k: v for k, v in AUTO_EXPERIMENT.items() if k != "optimiser"}))
+    assert experiment.optimiser.method == "auto"
+    auto = best_candidate(auto_run)
+    cmaes = best_candidate(run_in(tmp_path / "cmaes", auto_file, method="cmaes", budget=14))
+    assert auto.volumes["feasible_m3"] >= cmaes.volumes["feasible_m3"]
+
+
+def test_same_candidates_whatever_the_workers(tmp_path, auto_run, auto_file):
+    pooled = run_in(tmp_path / "two", auto_file, method="auto", budget=14, workers=2)
+    assert outcome(auto_run) == outcome(pooled)
+
+
+def test_no_admissible_layout_ends_with_one_line(tmp_path, capsys):
+    data = copy.deepcopy(AUTO_EXPERIMENT)
+    data["constraints"]["keep_out"] = [{"min": [-1.0, -1.0, 0.0], "max": [7.0, 6.0, 3.0]}]
+    path = write_experiment(tmp_path, data)
+    assert main(["optimise", str(path), "--out", str(tmp_path / "run"), "--no-record"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no admissible layout found" in err[0] and "keep_out" in err[0] and "constraints" in err[0]
+
+
+@pytest.mark.parametrize("method", sorted(OPTIMISERS))
+def test_optimiser_contract_same_seed_and_history_same_proposals_within_bounds(tmp_path, auto_file, method):
+    """Proposals are a function of (seed, generation, history): two fresh optimisers agree."""
+    experiment, space = _space(auto_file)
+    rng = np.random.default_rng(5)
+    history = [Told(0, 0, space.baseline, "ok", 30.0, 0.0)]
+    for generation in (1,) if method == "refine" else (1, 2):  # refine: IPOPT solves are slow
+        first = make_optimiser(method, space, 7, 14, experiment.constraints).propose(generation, history)
+        again = make_optimiser(method, space, 7, 14, experiment.constraints).propose(generation, list(history))
+        assert len(first) > 0 and np.array_equal(np.array(first), np.array(again))
+        assert ((np.array(first) >= space.low) & (np.array(first) <= space.high)).all()
+        for values in first:
+            history.append(Told(len(history), generation, values, "ok", float(rng.uniform(20, 40)), 0.0))
+
+
+def test_cmaes_goes_on_after_a_generation_cut_short(tmp_path, auto_file):
+    _, space = _space(auto_file)
+    optimiser = CmaEs(space, 0, 30)
+    history = [Told(0, 0, space.baseline, "ok", 30.0, 0.0)]
+    for index, values in enumerate(optimiser.propose(1, history)[:3]):  # 3 of the 7, as a budget or a cap leaves it
+        history.append(Told(index + 1, 1, values, "rejected:floor", None, 0.5))
+    proposals = optimiser.propose(2, history)
+    assert len(proposals) == optimiser.generation_size
+    # And end to end: a run resumed with a larger budget goes on from its cut-short last generation.
+    run_in(tmp_path / "run", auto_file, method="cmaes", budget=5)
+    assert sum(c.evaluated for c in run_in(tmp_path / "run", auto_file, method="cmaes", budget=12)) == 12
