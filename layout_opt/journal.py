@@ -184,9 +184,16 @@ class Journal:
             detail=attrs.get("detail", "") if finished else "",
         )
 
+    def _trial_count(self) -> int:
+        """Trials in the study, counted by the database (reading them all per proposal made a
+        generation with many rejected draws quadratic in the journal's length)."""
+        query = sqlalchemy.text("SELECT count(*) FROM trials WHERE study_id = :study")
+        with self.storage.engine.connect() as connection:
+            return int(connection.execute(query, {"study": self.study._study_id}).scalar())
+
     def propose(self, candidate: Candidate) -> None:
         """Append a proposal (atomically: one trial); a rejected one is finished at once."""
-        expected = len(self.study.get_trials(deepcopy=False))
+        expected = self._trial_count()
         if candidate.id != expected:
             raise RunDirError(f"journal out of step: proposing candidate {candidate.id} but the journal has {expected}")
         values = [float(v) for v in candidate.values]

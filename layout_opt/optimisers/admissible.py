@@ -1,10 +1,13 @@
 """Admissible proposals: layouts that meet the geometric constraints before they are evaluated.
 
-A search draws a design vector; one that breaks floor, keep-out or clearance is resampled, or
-repaired by bisection on the segment from an admissible anchor (the search's centre or the best
-layout) towards it, which lands on the boundary of the admissible region where an active
-constraint holds the optimum. Every broken draw is handed over too, before its replacement, so
-that the run loop journals it as `rejected:<constraint>`: never evaluated, never counted.
+A search draws a design vector; one that breaks floor, keep-out or clearance is handed over as
+drawn (the run loop journals it as `rejected:<constraint>`: never evaluated, never counted),
+followed by its repair: by bisection on the segment from an admissible anchor (the search's
+centre, or the best layout) towards it, which lands on the boundary of the admissible region
+where an active constraint holds the optimum; or, without an anchor, by drawing again only the
+axes of an obstacle that breaks a constraint (the rest of the draw is kept). A repair's steps
+are checked here and not handed over. So a generation's evaluations go to admissible layouts,
+at most one rejected layout beside each.
 """
 
 from collections import Counter
@@ -12,14 +15,16 @@ from typing import Callable
 
 import numpy as np
 
+from ..constraints import first_violation
 from ..errors import NoAdmissibleLayout
 
 DRAWS_PER_PROPOSAL = 30  # broken draws a generation may spend per admissible proposal ...
-FIRST_DRAWS = 300  # ... but it gives up after this many if not one was admissible
+FIRST_DRAWS = 30  # ... but it gives up after this many (each with its repair tried) if not one was admissible
 REPAIR_STEPS = 6  # bisection steps: the repaired point is within 2^-6 of the segment's boundary
+REDRAWS = 40  # draws of one obstacle's axes in a repair without an anchor
 
 
-def repair(values: np.ndarray, anchor: np.ndarray, violation: Callable) -> np.ndarray | None:
+def bisect_towards(values: np.ndarray, anchor: np.ndarray, violation: Callable) -> np.ndarray | None:
     """The admissible point farthest from `anchor` towards `values` found by bisection, or None."""
     low, high = 0.0, 1.0
     for _ in range(REPAIR_STEPS):
@@ -31,32 +36,49 @@ def repair(values: np.ndarray, anchor: np.ndarray, violation: Callable) -> np.nd
     return anchor + low * (values - anchor) if low > 0 else None
 
 
-def admissible_proposals(draw: Callable, count: int, violation: Callable, anchor: np.ndarray | None = None) -> tuple[list, list]:
-    """`count` admissible vectors from `draw()` (fewer if the draws run out).
+def redraw_obstacles(values: np.ndarray, optimiser, rng: np.random.Generator) -> np.ndarray | None:
+    """`values` with the axes of breaking obstacles drawn again (uniformly) until admissible, or None."""
+    space = optimiser.space
+    blocks = {name: [k for k, a in enumerate(space.axes) if a.group == "obstacles" and a.target == name] for name in space.movable_obstacles}
+    values = np.array(values, float)
+    for _ in range(REDRAWS):
+        layout = space.layout(values)
+        breaking = [n for n, axes in blocks.items() if axes and first_violation(layout, [n], optimiser.constraints) is not None]
+        if not breaking:
+            return values if optimiser.violation(values) is None else None
+        axes = blocks[breaking[int(rng.integers(len(breaking)))]]
+        values[axes] = space.from_unit(rng.random(len(space.axes)))[axes]
+    return None
 
-    Returns (proposals, admissible): every draw in order, each broken one followed by its
-    repair when `anchor` is given and admissible; and the admissible ones alone. Raises
-    `NoAdmissibleLayout` when not one draw of the generation could be made admissible.
+
+def admissible_proposals(draw: Callable, count: int, optimiser, anchors=(), rng: np.random.Generator | None = None) -> list:
+    """`count` admissible vectors from `draw()` (fewer if the draws run out), each broken draw
+    followed by its repair: towards the first admissible of `anchors`, else (given `rng`) by
+    drawing breaking obstacles again. Raises `NoAdmissibleLayout` when not one draw of the
+    generation could be made admissible.
     """
-    if anchor is not None and violation(anchor) is not None:
-        anchor = None
-    proposals, accepted, broken = [], [], Counter()
-    while len(accepted) < count and sum(broken.values()) < (DRAWS_PER_PROPOSAL * count if accepted else min(FIRST_DRAWS, DRAWS_PER_PROPOSAL * count)):
+    violation = optimiser.violation
+    anchor = next((a for a in anchors if a is not None and violation(a) is None), None)
+    proposals, accepted, broken = [], 0, Counter()
+    while accepted < count and sum(broken.values()) < (DRAWS_PER_PROPOSAL * count if accepted else min(FIRST_DRAWS, DRAWS_PER_PROPOSAL * count)):
         values = draw()
         proposals.append(values)
         found = violation(values)
         if found is None:
-            accepted.append(values)
+            accepted += 1
             continue
         broken[found.constraint] += 1
-        repaired = repair(values, anchor, violation) if anchor is not None else None
+        if anchor is not None:
+            repaired = bisect_towards(values, anchor, violation)
+        else:
+            repaired = redraw_obstacles(values, optimiser, rng) if rng is not None else None
         if repaired is not None:
             proposals.append(repaired)
-            accepted.append(repaired)
+            accepted += 1
     if not accepted:
         counts = ", ".join(f"{name} {n}" for name, n in broken.most_common())
         raise NoAdmissibleLayout(
             f"no admissible layout found: {len(proposals)} proposals within the search bounds all broke a constraint ({counts}); "
             "widen the search bounds or relax the constraints"
         )
-    return proposals, accepted
+    return proposals

@@ -92,8 +92,8 @@ class Auto(Optimiser):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # Sobol's balance warning for counts not a power of 2
             draw = lambda: self.space.from_unit(sobol.random(1)[0])  # noqa: E731
-            proposals, _ = admissible_proposals(draw, self.plan.sample + 1 - evaluated_before, self.violation)
-        return proposals
+            rng = np.random.default_rng([self.seed, drawn])  # for the repairs
+            return admissible_proposals(draw, self.plan.sample + 1 - evaluated_before, self, rng=rng)
 
     def _polish(self, generation: int, own: dict, history: list[Told]) -> list[np.ndarray]:
         """Refine from each new best layout (pulley axes); a local CMA-ES otherwise."""

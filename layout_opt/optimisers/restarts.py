@@ -87,5 +87,6 @@ def propose_episodes(optimiser, episodes: Episodes, generation: int, generations
             episode = _Episode(space, episodes, len(bests), _start(space, episodes, before(number + 1), bests))
     episode.cma.reseed_rng(generation_seed(optimiser.seed, generation))
     draw = lambda: space.from_unit(episode.cma.ask())  # noqa: E731
-    proposals, _ = admissible_proposals(draw, episode.population, optimiser.violation, anchor=space.from_unit(episode.cma.mean))
-    return proposals
+    best = best_told(history)
+    anchors = (space.from_unit(episode.cma.mean), best.values if best is not None else None)
+    return admissible_proposals(draw, episode.population, optimiser, anchors)
