@@ -48,6 +48,7 @@ class Plan(NamedTuple):
 
 class Auto(Optimiser):
     name = "auto"
+    plans_by_budget = True
 
     def __init__(self, space, seed: int, budget: int, constraints=None):
         super().__init__(space, seed, budget, constraints)
@@ -58,10 +59,6 @@ class Auto(Optimiser):
         self.local = Episodes(POLISH_SIGMA, self.generation_size, growth=1, distinct=0.0)
         has_pulleys = any(axis.group == "pulleys" for axis in space.axes)
         self.refine = Refine(space, seed, budget) if has_pulleys else None
-
-    @property
-    def shaping(self) -> dict:
-        return {"budget": self.budget}
 
     def _stage(self, evaluated_before: int) -> str:
         if evaluated_before <= self.plan.sample:

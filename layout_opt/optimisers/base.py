@@ -62,6 +62,7 @@ class Optimiser:
 
     name = "base"
     generation_size: int
+    plans_by_budget = False  # True: the budget shapes the proposals, so a run cannot be extended
 
     def __init__(self, space, seed: int, budget: int, constraints=None):
         self.space, self.seed, self.budget, self.constraints = space, seed, budget, constraints
@@ -69,7 +70,7 @@ class Optimiser:
     @property
     def shaping(self) -> dict:
         """Settings beyond method, seed and axes that shape the proposals (kept in the journal)."""
-        return {}
+        return {"budget": self.budget} if self.plans_by_budget else {}
 
     def violation(self, values) -> Violation | None:
         """The geometric constraint the layout `values` breaks (as the run loop will find), or None."""

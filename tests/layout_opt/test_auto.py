@@ -98,3 +98,10 @@ def test_cmaes_goes_on_after_a_generation_cut_short(tmp_path, auto_file):
     # And end to end: a run resumed with a larger budget goes on from its cut-short last generation.
     run_in(tmp_path / "run", auto_file, method="cmaes", budget=5)
     assert sum(c.evaluated for c in run_in(tmp_path / "run", auto_file, method="cmaes", budget=12)) == 12
+
+
+def test_a_run_of_auto_is_not_extended_by_a_larger_budget(tmp_path, auto_file, capsys):
+    run_dir = tmp_path / "run"
+    assert main(["optimise", str(auto_file), "--out", str(run_dir), "--budget", "3", "--no-record"]) == 0
+    assert main(["optimise", str(auto_file), "--out", str(run_dir), "--budget", "5", "--resume", "--no-record"]) == 2
+    assert "auto plans its stages by the budget" in capsys.readouterr().err
