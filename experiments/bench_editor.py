@@ -7,7 +7,8 @@ satellite's search bounds are typed into its number fields (x, y, yaw in turn), 
 its update (evaluation, journal status, probe, maps, drawing and panel messages flushed); then
 whole poses are sent as a drag sends them, one every 16 ms without waiting (coalesced). The latency is the editor's own measurement, from the
 edit to its state shown. The reference beside it: a fresh `evaluate` plus the two map meshes per
-pose (no reuse between poses), timed in the same run.
+pose (no reuse between poses), timed in the same run. The CPU time per typed edit (all threads
+of the process) shows what an edit costs apart from waiting for a CPU on a shared machine.
 """
 
 import argparse
@@ -46,10 +47,13 @@ def main() -> None:
     try:
         editor.session.wait_idle(120)  # the first evaluation builds the per-mesh structures
         fields = editor.panel.obstacle_fields[SATELLITE]
+        cpu = []  # [s] CPU time of the whole process (every thread) per typed edit
         for k, (x, y, yaw) in enumerate(poses):  # one field per move, x, y, yaw in turn
             axis = ("x", "y", "yaw")[k % 3]
+            start = time.process_time()
             fields[axis].value = {"x": x, "y": y, "yaw": math.degrees(yaw)}[axis]
             editor.session.wait_idle()
+            cpu.append(time.process_time() - start)
         one_at_a_time = list(editor.session.latencies)
         editor.session.latencies.clear()
         dropped = editor.session.coalesced
@@ -72,6 +76,8 @@ def main() -> None:
     median = statistics.median(one_at_a_time)
     print(f"bundled lab, {scene.workspace.spacing} m grid, {args.moves} satellite poses (seed {args.seed})")
     print(f"edit -> update shown, one field at a time: median {1e3 * median:.1f} ms, 90th percentile {1e3 * np.percentile(one_at_a_time, 90):.1f} ms")
+    print(f"CPU time per typed edit (every thread of the process, what waiting for a busy CPU does not add): "
+          f"median {1e3 * statistics.median(cpu):.1f} ms")
     print(f"dragged (a pose every {1e3 * DRAG_INTERVAL:.0f} ms): {len(dragged)} updates for {args.moves} poses "
           f"({coalesced} coalesced), median {1e3 * statistics.median(dragged):.1f} ms, last pose shown")
     print(f"reference, fresh evaluate + 2 map meshes per pose: median {1e3 * reference:.1f} ms; ratio {reference / median:.2f}x")
