@@ -16,6 +16,7 @@ scene and panel messages queued and flushed), for the state that was shown; the 
 import statistics
 import threading
 import time
+import traceback
 from dataclasses import dataclass
 from typing import Callable
 
@@ -249,7 +250,8 @@ class EditorSession:
         try:
             update = self.evaluate(scene, probe_point, requested_at)
             self.show(update)
-        except Exception as error:  # a bug; kept for `wait_idle` to raise, the editor keeps running
+        except Exception as error:  # a bug: shown on stderr and kept for `wait_idle`; the editor keeps running
+            traceback.print_exc()
             self.errors.append(error)
             return
         self.last = update
