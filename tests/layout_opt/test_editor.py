@@ -309,3 +309,17 @@ def test_the_maps_drawn_are_the_stl_maps_coloured_as_the_recording(editor):
         assert sum(len(node.faces) for node in nodes.values()) == len(map_mesh(maps.grid, mask).faces) > 0
     colours = set(editor.drawing.map_nodes["collision"])
     assert obstacle_colour(0) in colours and obstacle_colour(1) in colours  # the block's and the table's shadows
+
+
+def test_a_gizmo_pose_moves_the_obstacle_by_its_floor_position_and_turn(editor):
+    """As the page reports a drag: the gizmo's pose, read on viser's event loop."""
+    import asyncio
+
+    gizmo = editor.drawing.obstacle_gizmos["block"]
+    gizmo.position, gizmo.wxyz = (2.6, 1.9, 0.0), yaw_quaternion(math.radians(75.0))
+    asyncio.run(editor.drawing._obstacle_callback("block")(type("Event", (), {"target": gizmo})))
+    update = editor.session.wait_idle()
+    pose = update.scene.obstacle("block").pose
+    assert pose.xyz == pytest.approx((2.6, 1.9, 0.0)) and pose.rpy[2] == pytest.approx(math.radians(75.0))
+    assert editor.panel.obstacle_fields["block"]["yaw"].value == pytest.approx(75.0)
+    assert update.maps.volumes == evaluate(update.scene).volumes
