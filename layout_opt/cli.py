@@ -13,6 +13,7 @@ import json
 import sys
 import warnings
 
+LOG_WIDTH = 1000  # characters: the console's width when it writes to a file or a pipe
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 DESCRIPTION = __doc__.splitlines()[0]
@@ -53,6 +54,8 @@ def main(argv=None) -> int:
         command = args.command
         as_json = getattr(args, "json", False) is True
         console = Console(stderr=as_json, soft_wrap=True)
+        if not console.is_terminal:
+            console.width = LOG_WIDTH  # rich would fit tables and titles to 80 columns, breaking lines mid-sentence
         _show_warnings(args.command)
         try:
             outcome = args.run(args, console)

@@ -50,7 +50,8 @@ class Counter:
         self._printed_at, self._printed_done = clock(), None
         self._bars = None
         if console.is_terminal:
-            columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), _RateColumn(unit), TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn())
+            columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), _RateColumn(unit),
+                       TimeElapsedColumn(), TextColumn("elapsed,"), TimeRemainingColumn(), TextColumn("left"))
             self._bars = Progress(*columns, console=console)
             self._task = self._bars.add_task(label, total=total, completed=done)
 

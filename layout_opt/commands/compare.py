@@ -4,6 +4,7 @@ feasible positions (STL maps and a plan); a side is a scene file, RUN_DIR (its b
 from pathlib import Path
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from .outcome import Outcome, add_json_flag
@@ -29,9 +30,10 @@ def run(args, console: Console) -> Outcome:
     from mss.conditions import volume_labels
 
     result = write_comparison(comparison, args.out)
-    table = Table(title=f"A: {comparison.a.what}\nB: {comparison.b.what}")
+    console.print(f"A: {comparison.a.what}\nB: {comparison.b.what}", markup=False, highlight=False)
+    table = Table()
     for column in ("set", "A [m^3]", "B [m^3]", "B - A [m^3]"):
-        table.add_column(column, justify="left" if column == "set" else "right")
+        table.add_column(escape(column), justify="left" if column == "set" else "right")  # "[m^3]" is no markup
     for key, label in volume_labels():
         a, b = result["a"]["volume_m3"][key], result["b"]["volume_m3"][key]
         table.add_row(label, f"{a:.3f}", f"{b:.3f}", f"{b - a:+.3f}")

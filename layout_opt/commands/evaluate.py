@@ -4,6 +4,7 @@ import math
 from pathlib import Path
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from mss.files import staged_folder
@@ -79,7 +80,7 @@ def run(args, console: Console) -> Outcome:
 def _print_volumes(console: Console, data: dict, timings: dict, out: Path) -> None:
     table = Table(title=f"{data['scene']}: {data['grid']['count']} grid points, method {data['method']}")
     table.add_column("set")
-    table.add_column("volume [m^3]", justify="right")
+    table.add_column(escape("volume [m^3]"), justify="right")  # "[m^3]" would be read as markup
     table.add_column("share", justify="right")
     table.add_column("points", justify="right")
     workspace = data["volume_m3"]["workspace"]

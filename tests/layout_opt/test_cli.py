@@ -31,6 +31,7 @@ def test_evaluate_json_is_one_object_on_stdout_and_lines_are_not_wrapped(tmp_pat
     assert result["command"] == "evaluate" and result["exit_status"] == 0 and result["out"] == str(out)
     assert result["summary"]["volume_m3"] == written["volume_m3"] and "summary.json" in result["files"]
     assert f"wrote {out}/" in captured.err.splitlines()  # a path past 80 columns stays on its line
+    assert "volume [m^3]" in captured.err
 
 
 class Clock:

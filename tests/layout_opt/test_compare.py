@@ -40,7 +40,9 @@ def test_volumes_side_by_side_and_the_difference_maps(tmp_path, two_scenes, caps
         assert mesh.is_watertight and result[name]["points"] == int(mask.sum())
         np.testing.assert_array_equal(mesh.contains(maps_a.points), mask)
     assert (out / "difference.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "B gains" in captured.err and "loses" in captured.err
+    lines = captured.err.splitlines()
+    assert f"A: scene {a}" in lines and "A [m^3]" in captured.err  # not wrapped, units not read as markup
+    assert any(line.startswith("B gains") and line.endswith(f"wrote {out}/") for line in lines)
 
 
 def test_run_candidates_as_sides(tmp_path, capsys):
