@@ -1,6 +1,7 @@
 """The bundled lab scene `scenes/oos_lab/`: it loads, its meshes are sound, it sits in the lab,
 and `scenes/make_oos_lab.py` regenerates it byte for byte."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -78,7 +79,8 @@ def test_regenerating_gives_the_committed_scene(tmp_path):
     Mesh bytes are compared as geometry (volume, area, bounds), since another trimesh or
     manifold3d version may triangulate the same solid differently.
     """
-    subprocess.run([sys.executable, str(GENERATOR), str(tmp_path)], check=True, capture_output=True)
+    environment = {**os.environ, "PYTHONPATH": str(REPO)}  # the script imports mss, installed or not
+    subprocess.run([sys.executable, str(GENERATOR), str(tmp_path)], check=True, capture_output=True, env=environment)
     committed = sorted(p.relative_to(SCENE_FOLDER) for p in SCENE_FOLDER.rglob("*") if p.is_file())
     generated = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file())
     assert generated == committed
