@@ -100,7 +100,7 @@ class Objective(FileModel):
 
 
 class Optimiser(FileModel):
-    method: Literal["auto", "cmaes", "exhaustive", "refine"] = "auto"
+    method: Literal["auto", "cmaes", "exhaustive", "refine", "motpe", "nsga2"] = "auto"  # with objective.trade_off, auto means motpe
     budget: Annotated[int, Field(strict=True, ge=1)] = 300
     seed: Annotated[int, Field(strict=True, ge=0)] = 0
     workers: Annotated[int, Field(strict=True, ge=1)] = 1

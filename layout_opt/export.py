@@ -10,6 +10,7 @@ writes, for one evaluated candidate, into a folder:
     lab.urdf, lab.scene   the obstacles and the non-empty maps for robot tools (URDF; MoveIt planning scene)
     <map>.stl, <map>_E.stl  collision_map, force_map, infeasible_map for D and for E
     floorplan.png         top view: moves, pulleys, feasible workspace by usable height
+    front.png             the run's volume / relocation front, this candidate ringed (trade-off runs)
     report.md             volumes before and after, and each change in plain words
     summary.json          the `evaluate` summary of the bundled scene.yaml, baseline volumes, moves
     bundle.json           what the export wrote (so that a later export can replace it cleanly)
@@ -43,13 +44,16 @@ from .design_space import DesignSpace
 from .errors import RunDirError, UsageError
 from .experiment import load_experiment
 from .floorplan import MOVE_TOLERANCE, floorplan_png
+from .front_plot import front_png
 from .journal import JOURNAL_ERRORS, STUDY_NAME, Candidate, Journal, database_problem, default_storage, describe_difference, read_only_url
 from .objective import objective_volumes, required_points
 from .optimise import read_run_info
+from .pareto import front_report
 from .outputs import json_bytes, summary
 from .run import Run, RunSettings, best_candidate, run_meta
 
 MANIFEST = "bundle.json"
+FRONT_IMAGE = "front.png"  # with objective.trade_off
 MESH_FOLDER = "meshes"
 LAB_FILES = ("lab.urdf", "lab.scene")
 
@@ -207,7 +211,9 @@ def export_bundle(view: RunView, candidate: Candidate, out) -> ExportResult:
     with staged_folder(out, last=(MANIFEST,)) as staging:  # built whole beside --out, then swapped in
         bundled, mesh_sources = _bundle_meshes(layout, staging)
         stems = [*map_sets(), *(f"{stem}_E" for stem in map_sets())]
-        files = ["scene.yaml", *mesh_sources, "mss.urdf", *LAB_FILES, *(f"{stem}.stl" for stem in stems), "floorplan.png", "report.md", "summary.json", MANIFEST]
+        trade_off = view.experiment.objective.trade_off is not None
+        files = ["scene.yaml", *mesh_sources, "mss.urdf", *LAB_FILES, *(f"{stem}.stl" for stem in stems), "floorplan.png",
+                 *([FRONT_IMAGE] if trade_off else []), "report.md", "summary.json", MANIFEST]
         if mesh_sources:
             (staging / MESH_FOLDER).mkdir()
         for name, source in mesh_sources.items():
@@ -242,6 +248,8 @@ def export_bundle(view: RunView, candidate: Candidate, out) -> ExportResult:
         required = required_points(scene, view.experiment.constraints.required_feasible)
         shown = (required, check_points(scene, required).feasible) if len(required) else None
         write_atomic(staging / "floorplan.png", floorplan_png(view.scene, scene, maps, title, subtitle, shown))
+        if trade_off:
+            write_atomic(staging / FRONT_IMAGE, front_png(view.candidates, f"run {view.run_dir.resolve().name}: volume against relocation", highlight=candidate.id))
         report = report_markdown(view, candidate, scene, before, after, changes, reproduces, recorded, box, list(mesh_sources), out, near)
         write_text_atomic(staging / "report.md", report)
         _write_manifest(staging, view, candidate, sorted(set(files) | set(previous)))  # last in: nothing unlisted
@@ -401,6 +409,8 @@ def report_markdown(view, candidate, scene, before, after, changes, reproduces, 
         lines += ["", "New positions (lab frame; exact values in `scene.yaml`):", ""]
         lines += [f"- {o.name}: {_pose_words(o.pose)}" for o in moved]
         lines += [f"- pulley {p.name}: x {p.position[0]:.3f} m, y {p.position[1]:.3f} m, z {p.position[2]:.3f} m" for p in moved_pulleys]
+    if view.experiment.objective.trade_off is not None:
+        lines += ["", *front_report(view.candidates, candidate, FRONT_IMAGE)]
     lines += ["", "## Check", ""]
     if reproduces:
         lines.append("Evaluating the bundled `scene.yaml` gives exactly the volumes the run's journal recorded for this candidate.")
@@ -418,6 +428,7 @@ def report_markdown(view, candidate, scene, before, after, changes, reproduces, 
         f"- {', '.join(f'`{stem}.stl`' for stem in map_sets())}: closed non-feasibility maps (lab frame, metres) for the position of D",
         f"- {', '.join(f'`{stem}_E.stl`' for stem in map_sets())}: the same for the coupling point E ({scene.mss.coupling_offset:.3f} m below D)",
         "- `floorplan.png`: top view with the moves and the feasible workspace by usable height",
+        *([f"- `{FRONT_IMAGE}`: the run's front of feasible volume against relocation, this layout ringed"] if view.experiment.objective.trade_off else []),
         "- `summary.json`: the `mss-layout evaluate` summary of `scene.yaml`, the baseline's volumes, the moves",
         "",
     ]

@@ -200,6 +200,15 @@ def _undone_if_refused(run_dir: Path, before: set[str] | None, journal_empty):
         raise
 
 
+def _front_method(experiment) -> dict:
+    """With a trade-off, `auto` (the file's method, or its default) means the multi-objective optimiser."""
+    from .optimisers import FRONT_METHOD
+
+    if experiment.objective.trade_off and experiment.optimiser.method == "auto":
+        return {"method": FRONT_METHOD}
+    return {}
+
+
 def optimise(
     experiment_path: Path, run_dir: Path, overrides: dict, resume: bool, console: Console,
     record: bool = True, max_points: int = DEFAULT_MAX_POINTS, storage: str | None = None,
@@ -227,7 +236,7 @@ def _optimise(experiment_path, run_dir, overrides, resume, console, record, max_
     from .recording import RECORDING_NAME, Recorder
     from .run import Run, RunSettings
 
-    settings = RunSettings(**(experiment.optimiser.model_dump() | overrides))
+    settings = RunSettings(**(experiment.optimiser.model_dump() | _front_method(experiment) | overrides))
     info = read_run_info(run_dir) if resume and (run_dir / RUN_INFO).is_file() else None
     if info is not None:
         settings, storage = resumed_settings(run_dir, info, settings, overrides, storage, console)
@@ -303,10 +312,12 @@ def _write_csv_if_readable(run_dir: Path, journal, axis_names) -> None:
 
 
 def _finish(run: "Run", run_dir: Path, candidates, console: Console) -> Outcome:
+    from .pareto import PARETO_NAME, write_pareto_csv
     from .run import best_candidate
     from .run_outputs import write_best, write_candidates_csv
 
     write_candidates_csv(run_dir / "candidates.csv", candidates, run.space.names)
+    front = write_pareto_csv(run_dir / PARETO_NAME, candidates, run.space.names) if run.experiment.objective.trade_off else None
     best = best_candidate(candidates)
     evaluated = sum(c.evaluated for c in candidates)
     result = {"run_dir": str(run_dir), "candidates": len(candidates), "evaluated": evaluated, "rejected": len(candidates) - evaluated}
@@ -328,6 +339,9 @@ def _finish(run: "Run", run_dir: Path, candidates, console: Console) -> Outcome:
         f"{evaluated} evaluated, {len(candidates) - evaluated} rejected; wrote {run_dir}/{warning}",
         markup=False, highlight=False,
     )
+    if front is not None:
+        console.print(f"front: {len(front)} layout(s) from relocation {front[0].relocation_m:.2f} m to {front[-1].relocation_m:.2f} m in {run_dir}/{PARETO_NAME}")
+        result["front"] = [{"candidate": c.id, "feasible_m3": c.volumes["feasible_m3"], "relocation_m": c.relocation_m} for c in front]
     best_result = {
         "candidate": best.id, "values": dict(zip(run.space.names, best.values)), "volume_m3": best.volumes,
         "baseline_volume_m3": data["baseline_volume_m3"], "improvement_m3": data["improvement_m3"],

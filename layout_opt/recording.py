@@ -20,6 +20,7 @@ frame: metres, right-handed, z up. Entity tree:
                                force_infeasible_m3
     parameters/<axis>          Scalars: each design parameter (m or rad), `<name>.<axis>`
     relocation/relocation_m    Scalars [m]: the relocation effort against the baseline
+    front                      EncodedImage: the trade-off front as it grows (`front_recording`)
     candidate                  TextDocument (markdown): parameters and constraint status
     best                       TextDocument: the best so far, logged where it changes (id order)
     legend                     TextDocument: what the colours mean                     static
@@ -58,6 +59,7 @@ from .colours import (
     map_colours,
     obstacle_colour,
 )
+from .front_recording import FrontLog
 from .journal import VOLUME_KEYS, Candidate
 from .objective import objective_volumes, required_points
 from .review_blueprint import TIMELINE, review_blueprint
@@ -146,8 +148,10 @@ class Recorder:
         self.rec = rr.RecordingStream(APPLICATION_ID)
         self.rec.set_log_time_enabled(False)
         self.rec.set_log_tick_enabled(False)
-        self.rec.save(self._partial, default_blueprint=review_blueprint(space is not None))
+        with_front = experiment is not None and experiment.objective.trade_off is not None
+        self.rec.save(self._partial, default_blueprint=review_blueprint(space is not None, with_front=with_front))
         self.rec.send_recording_name(name or scene.name)
+        self.front = FrontLog(self.rec, TIMELINE, name or scene.name) if with_front else None
         self._log_static()
 
     # --- the parts logged once ---------------------------------------------------------------
@@ -208,6 +212,8 @@ class Recorder:
         self.record(candidate.id, candidate.values, candidate.status, layout, generation=candidate.generation,
                     violation=candidate.violation, has_volumes="feasible_m3" in candidate.volumes,
                     relocation=candidate.relocation_m, detail=candidate.detail)
+        if self.front is not None:
+            self.front.add(candidate)
 
     def record(self, candidate_id: int, values, status: str, layout: Scene | None, maps: FeasibilityMaps | None = None,
                generation: int | None = None, violation: float = 0.0, has_volumes: bool = True,
@@ -367,7 +373,7 @@ class Recorder:
                           best.relocation_m, best.detail)
         self.rec.log("candidate", rr.TextDocument(
             f"# The run's best, shown again after its last candidate\n\n{text}", media_type=rr.MediaType.MARKDOWN))
-        self.rec.send_blueprint(review_blueprint(True, best.id), make_active=True, make_default=True)
+        self.rec.send_blueprint(review_blueprint(True, best.id, self.front is not None), make_active=True, make_default=True)
 
     def __enter__(self):
         return self

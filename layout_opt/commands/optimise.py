@@ -17,7 +17,7 @@ def register(sub):
     p.add_argument("--budget", type=int, help="evaluated layouts, baseline included (overrides the file)")
     p.add_argument("--workers", type=int, help="worker processes (overrides the file)")
     p.add_argument("--seed", type=int, help="random seed (overrides the file)")
-    p.add_argument("--method", choices=("auto", "cmaes", "exhaustive", "refine"), help="optimiser (overrides the file; default auto)")
+    p.add_argument("--method", choices=("auto", "cmaes", "exhaustive", "refine", "motpe", "nsga2"), help="optimiser (overrides the file; default auto; with objective.trade_off, auto means motpe)")
     p.add_argument("--resume", action="store_true", help="continue the run in RUN_DIR (or start it if missing)")
     p.add_argument("--no-record", action="store_true", help="do not write RUN_DIR/recording.rrd (the rerun review recording)")
     p.add_argument("--executor", choices=("local", "dask"), default="local", help="where candidates run: local processes (default) or a Dask cluster")

@@ -4,9 +4,11 @@ from .auto import Auto
 from .base import Optimiser, Told, generation_seed
 from .cma_es import CmaEs
 from .exhaustive import Exhaustive
+from .optuna_front import MoTpe, Nsga2
 from .refine import Refine
 
-OPTIMISERS = {"auto": Auto, "cmaes": CmaEs, "exhaustive": Exhaustive, "refine": Refine}
+OPTIMISERS = {"auto": Auto, "cmaes": CmaEs, "exhaustive": Exhaustive, "refine": Refine, "motpe": MoTpe, "nsga2": Nsga2}
+FRONT_METHOD = "motpe"  # what auto means with `objective.trade_off` (experiments/pareto_front.py measures why)
 
 
 def make_optimiser(method: str, space, seed: int, budget: int, constraints=None) -> Optimiser:
@@ -19,4 +21,4 @@ def make_optimiser(method: str, space, seed: int, budget: int, constraints=None)
     return OPTIMISERS[method](space, seed, budget, constraints)
 
 
-__all__ = ["Optimiser", "Told", "generation_seed", "make_optimiser", "OPTIMISERS"]
+__all__ = ["Optimiser", "Told", "generation_seed", "make_optimiser", "OPTIMISERS", "FRONT_METHOD"]
