@@ -200,11 +200,11 @@ def _undone_if_refused(run_dir: Path, before: set[str] | None, journal_empty):
         raise
 
 
-def _front_method(experiment) -> dict:
-    """With a trade-off, `auto` (the file's method, or its default) means the multi-objective optimiser."""
+def _front_method(experiment, overrides: dict) -> dict:
+    """With a trade-off, `auto` (the file's, the flag's, or the default) means the multi-objective optimiser."""
     from .optimisers import FRONT_METHOD
 
-    if experiment.objective.trade_off and experiment.optimiser.method == "auto":
+    if experiment.objective.trade_off and overrides.get("method", experiment.optimiser.method) == "auto":
         return {"method": FRONT_METHOD}
     return {}
 
@@ -236,7 +236,7 @@ def _optimise(experiment_path, run_dir, overrides, resume, console, record, max_
     from .recording import RECORDING_NAME, Recorder
     from .run import Run, RunSettings
 
-    settings = RunSettings(**(experiment.optimiser.model_dump() | _front_method(experiment) | overrides))
+    settings = RunSettings(**(experiment.optimiser.model_dump() | overrides | _front_method(experiment, overrides)))
     info = read_run_info(run_dir) if resume and (run_dir / RUN_INFO).is_file() else None
     if info is not None:
         settings, storage = resumed_settings(run_dir, info, settings, overrides, storage, console)

@@ -7,9 +7,10 @@ objectives (feasible volume, maximised; relocation effort, minimised) and one co
 ranks better among the infeasible; Optuna's samplers read it from the trial, as `set_constraint`
 leaves it). A sampler seeded from (seed, generation) then asks the
 generation's trials, made admissible (`admissible`): a draw that breaks floor, keep-out or
-clearance is handed over (journaled as rejected) with its repair, by bisection towards the
-baseline, i.e. the least relocation along that direction that is admissible. Proposals depend
-on the seed and the journal only; Optuna keeps nothing.
+clearance is handed over (journaled as rejected) with its repair: the breaking obstacle's axes
+drawn again, the rest of the draw kept. (Bisection towards the baseline instead, measured on
+`experiments/trade_off_satellite.yaml`, crowded the front's cheap end and lost up to 12% of its
+hypervolume.) Proposals depend on the seed and the journal only; Optuna keeps nothing.
 """
 
 import warnings
@@ -56,8 +57,8 @@ class OptunaFront(Optimiser):
             draw = lambda: self.space.from_unit([study.ask(distributions).params[name] for name in names])  # noqa: E731
             if self.constraints is None:
                 return [draw() for _ in range(self.generation_size)]
-            anchor = np.clip(self.space.baseline, self.space.low, self.space.high)  # repairs move back towards it
-            return admissible_proposals(draw, self.generation_size, self, anchors=(anchor,), rng=np.random.default_rng([self.seed, generation]))
+            rng = np.random.default_rng([self.seed, generation])  # for the repairs
+            return admissible_proposals(draw, self.generation_size, self, rng=rng)
 
 
 class Nsga2(OptunaFront):
