@@ -36,7 +36,8 @@ from mss.conditions import map_sets, reported, volume_labels
 from mss.evaluate import Evaluator, check_points, evaluate
 from mss.files import staged_folder, write_atomic, write_text_atomic
 from mss.lab_files import lab_urdf, planning_scene_text
-from mss.maps import map_meshes, write_stl
+from mss.maps import map_meshes
+from mss.safe_maps import safe_maps
 from mss.scene import Scene, load_scene, save_scene
 from mss.urdf import build_urdf
 
@@ -49,7 +50,7 @@ from .journal import JOURNAL_ERRORS, STUDY_NAME, Candidate, Journal, database_pr
 from .objective import objective_volumes, required_points
 from .optimise import read_run_info
 from .pareto import front_report
-from .outputs import json_bytes, summary
+from .outputs import json_bytes, summary, write_maps
 from .run import Run, RunSettings, best_candidate, run_meta
 
 MANIFEST = "bundle.json"
@@ -203,8 +204,11 @@ class ExportResult:
     changes: list[str]
 
 
-def export_bundle(view: RunView, candidate: Candidate, out) -> ExportResult:
-    """Write the bundle of `candidate` (evaluated, status ok) into `out`; see the module docstring."""
+def export_bundle(view: RunView, candidate: Candidate, out, maps_kind: str = "safe") -> ExportResult:
+    """Write the bundle of `candidate` (evaluated, status ok) into `out`; see the module docstring.
+
+    maps_kind: "safe" (conservative maps, `mss.safe_maps`) or "grid" (surfaces around grid points).
+    """
     out = Path(out)
     previous = check_out_folder(out)
     layout = view.layout(candidate)
@@ -226,13 +230,13 @@ def export_bundle(view: RunView, candidate: Candidate, out) -> ExportResult:
         before, after = baseline_maps.volumes, maps.volumes
         moves = layout_moves(view.scene, scene)
         near = [] if candidate.id == 0 else view.space.near_bounds(candidate.values)
-        data = summary(maps, scene.name, scene_path, "fast")
+        safe = safe_maps(scene) if maps_kind == "safe" else None
+        data = summary(maps, scene.name, scene_path, "fast", safe=safe)
         data["run"] = {"run_dir": _relative(view.run_dir, out), "experiment": _relative(view.experiment_path, out), "candidate": candidate.id}
         write_atomic(staging / "summary.json", json_bytes(bundle_summary(data, before, moves, near)))
         write_text_atomic(staging / "mss.urdf", build_urdf(scene))
-        stl_maps = map_meshes(maps, coupling_offset=scene.mss.coupling_offset)
-        for stem, mesh in stl_maps.items():
-            write_stl(mesh, staging / f"{stem}.stl")
+        stl_maps = safe.meshes() if safe is not None else map_meshes(maps, coupling_offset=scene.mss.coupling_offset)
+        write_maps(staging, stl_maps, safe)
         write_lab_files(staging, scene, stl_maps)
 
         recorded = objective_volumes(maps, view.experiment.objective.region)
@@ -250,7 +254,7 @@ def export_bundle(view: RunView, candidate: Candidate, out) -> ExportResult:
         write_atomic(staging / "floorplan.png", floorplan_png(view.scene, scene, maps, title, subtitle, shown))
         if trade_off:
             write_atomic(staging / FRONT_IMAGE, front_png(view.candidates, f"run {view.run_dir.resolve().name}: volume against relocation", highlight=candidate.id))
-        report = report_markdown(view, candidate, scene, before, after, changes, reproduces, recorded, box, list(mesh_sources), out, near)
+        report = report_markdown(view, candidate, scene, before, after, changes, reproduces, recorded, box, list(mesh_sources), out, near, safe)
         write_text_atomic(staging / "report.md", report)
         _write_manifest(staging, view, candidate, sorted(set(files) | set(previous)))  # last in: nothing unlisted
 
@@ -355,8 +359,8 @@ def layout_moves(baseline: Scene, layout: Scene) -> list[dict]:
 
 def bundle_summary(data: dict, before: dict, moves: list[dict], near_bounds) -> dict:
     """summary.json of a bundle: the `evaluate` summary of scene.yaml (its `volume_m3` is the
-    layout's), then the baseline's volumes, the moves and the design values at a search bound.
-    Hook for issue 12: the safe map's over-reach bound joins these keys once safe maps land."""
+    layout's, with `safe_maps`: the STL maps' volumes and over-reach bound), then the baseline's
+    volumes, the moves and the design values at a search bound."""
     return data | {
         "baseline_volume_m3": before,
         "moves": moves,
@@ -378,7 +382,35 @@ def _pose_words(pose) -> str:
     return text
 
 
-def report_markdown(view, candidate, scene, before, after, changes, reproduces, recorded, box, meshes, out, near_bounds=()) -> str:
+def maps_paragraph(scene, safe) -> list[str]:
+    """report.md's words on what the STL maps are: conservative or not, by how much, frame, point."""
+    offset = scene.mss.coupling_offset
+    if safe is None:
+        return [
+            "The STL maps are surfaces around the non-feasible points of the workspace grid (`--maps grid`). They are "
+            "**not conservative**: a non-feasible position between grid points can lie outside them. Lab frame B, metres; "
+            f"`<map>.stl` for the position of D, `<map>_E.stl` for the coupling point E ({offset:.3f} m below D).",
+        ]
+    reach = safe.over_reach
+    volumes = safe.volumes
+    return [
+        "The STL maps are **conservative**: every position of the cable attachment point D inside the workspace box "
+        "at which the MSS collides (`collision_map.stl`), has no tension distribution within the limits "
+        "(`force_map.stl`), or either of these or a cable outside its length limits (`infeasible_map.stl`) lies inside "
+        "the map. A manipulator collision checker that treats them as obstacles therefore never admits a non-feasible "
+        f"position. They are larger than the non-feasible sets by at most {reach['collision_infeasible']:.4f} m "
+        f"(collision), {reach['force_infeasible']:.4f} m (force) and {reach['infeasible']:.4f} m (infeasible): "
+        "no point of a map lies farther than that from a non-feasible position. Volumes: "
+        f"{volumes['collision_infeasible']:.3f} m^3, {volumes['force_infeasible']:.3f} m^3 and "
+        f"{volumes['infeasible']:.3f} m^3 (the grid volumes above count grid points only).",
+        "",
+        "All maps are in the lab frame B, in metres. `<map>.stl` applies to the position of D; `<map>_E.stl` is the same "
+        f"map shifted {offset:.3f} m down and applies to the coupling point E (D = E + [0, 0, {offset:.3f}] m). "
+        "Each STL file's 80-byte header says the same in short.",
+    ]
+
+
+def report_markdown(view, candidate, scene, before, after, changes, reproduces, recorded, box, meshes, out, near_bounds=(), safe=None) -> str:
     """report.md: what the bundle is, the volumes before and after, the changes in words and a
     warning for each design value at a search bound; paths relative to the bundle folder `out`."""
     run = view.run_dir.resolve()
@@ -419,6 +451,7 @@ def report_markdown(view, candidate, scene, before, after, changes, reproduces, 
         now = ", ".join(f"{k} {v:.6f}" for k, v in recorded.items())
         lines.append(f"**Warning**: evaluating the bundled scene now gives {now} m^3, but the journal recorded {journal} m^3 "
                      "(has the evaluator changed since the run?). The maps in this bundle are those of the evaluation now.")
+    lines += ["", "## Maps", "", *maps_paragraph(scene, safe)]
     lines += [
         "", "## Files", "",
         "- `scene.yaml`: the layout as a full scene" + (f"; its meshes are in `{MESH_FOLDER}/` ({', '.join(Path(m).name for m in meshes)})" if meshes else ""),

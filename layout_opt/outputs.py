@@ -25,10 +25,11 @@ def package_version() -> str:
         return "unknown"
 
 
-def summary(maps: FeasibilityMaps, scene_name: str, scene_path: Path, method: str, exact_volume: float | None = None) -> dict:
+def summary(maps: FeasibilityMaps, scene_name: str, scene_path: Path, method: str, exact_volume: float | None = None, safe=None) -> dict:
     """The evaluate summary (see the README): volumes, counts, grid and what blocks.
 
-    `exact_volume` [m^3], W_c of the exact collision map, adds `exact_volume_m3` after `volume_m3`.
+    `exact_volume` [m^3], W_c of the exact collision map, adds `exact_volume_m3` after `volume_m3`;
+    `safe` (a `mss.safe_maps.SafeMaps`) adds `safe_maps` (their volumes and over-reach).
     """
     grid = maps.grid
     data = {
@@ -41,6 +42,8 @@ def summary(maps: FeasibilityMaps, scene_name: str, scene_path: Path, method: st
     }
     if exact_volume is not None:
         data["exact_volume_m3"] = {"collision_infeasible": float(exact_volume)}
+    if safe is not None:
+        data["safe_maps"] = safe.summary()
     data["counts"] = maps.counts
     data["blocked_by"] = maps.blocked_by
     return data
@@ -50,24 +53,40 @@ def json_bytes(data) -> bytes:
     return (json.dumps(data, indent=2) + "\n").encode("utf-8")
 
 
+def grid_map_header(stem: str) -> bytes:
+    """80-byte STL header of a grid map: what it is, in short."""
+    point = "E" if stem.endswith("_E") else "D"
+    return f"mss-layout grid map (NOT conservative): non-feasible grid points of {point}; frame B".encode()[:80]
+
+
+def write_maps(folder: Path, meshes: dict, safe=None) -> None:
+    """The STL maps by file stem, each with its header (`safe`: the SafeMaps they come from)."""
+    for stem, mesh in meshes.items():
+        write_stl(mesh, folder / f"{stem}.stl", header=safe.header(stem) if safe is not None else grid_map_header(stem))
+
+
 def write_evaluation(
-    folder: Path, maps: FeasibilityMaps, summary_data: dict, inflate: float, coupling_offset: float, collision_mesh=None
+    folder: Path, maps: FeasibilityMaps, summary_data: dict, inflate: float, coupling_offset: float, collision_mesh=None, safe=None
 ) -> dict:
     """Write the evaluate outputs into `folder` (which exists); return the seconds per stage.
 
-    `collision_mesh` (the exact W_c mesh) replaces the grid's collision_map (and, shifted down by
-    the coupling offset, collision_map_E).
+    `safe` (a `mss.safe_maps.SafeMaps`) gives the six STL maps; without it they are the grid's,
+    and `collision_mesh` (the exact W_c mesh) replaces the grid's collision_map (and, shifted
+    down by the coupling offset, collision_map_E).
     """
     timings = dict(maps.timings)
     start = time.perf_counter()
-    meshes = map_meshes(maps, inflate=inflate, coupling_offset=coupling_offset)
-    if collision_mesh is not None:
+    if safe is not None:
+        meshes = safe.meshes()
+        timings.update({f"safe_{stage}": seconds for stage, seconds in safe.timings.items()})
+    else:
+        meshes = map_meshes(maps, inflate=inflate, coupling_offset=coupling_offset)
+    if collision_mesh is not None and safe is None:
         meshes["collision_map"] = collision_mesh
         meshes["collision_map_E"] = collision_mesh.copy().apply_translation([0.0, 0.0, -coupling_offset])
     timings["meshing"] = time.perf_counter() - start
     start = time.perf_counter()
-    for stem, mesh in meshes.items():
-        write_stl(mesh, folder / f"{stem}.stl")
+    write_maps(folder, meshes, safe)
     buffer = io.BytesIO()
     np.savez_compressed(buffer, **maps.arrays())
     write_atomic(folder / "maps.npz", buffer.getvalue())

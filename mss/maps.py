@@ -75,9 +75,10 @@ def map_meshes(maps, inflate: float = 0.0, coupling_offset: float = 0.0) -> dict
     return meshes
 
 
-def write_stl(mesh: trimesh.Trimesh, path: Path) -> None:
-    """Binary STL, atomically."""
-    write_atomic(path, trimesh.exchange.stl.export_stl(mesh) if len(mesh.faces) else _empty_stl())
+def write_stl(mesh: trimesh.Trimesh, path: Path, header: bytes = b"") -> None:
+    """Binary STL, atomically; `header` (at most 80 bytes) goes in the file's 80-byte header."""
+    content = trimesh.exchange.stl.export_stl(mesh) if len(mesh.faces) else _empty_stl()
+    write_atomic(path, header[:80].ljust(80, b"\0") + content[80:])
 
 
 def _empty_stl() -> bytes:

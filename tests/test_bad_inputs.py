@@ -266,7 +266,7 @@ def test_out_under_a_file_is_refused_for_every_command(tmp_path, capsys):
 
 def test_a_full_disk_while_evaluating_leaves_the_old_outputs_whole(tmp_path, capsys, monkeypatch):
     scene = write_scene(tmp_path)
-    assert main(["evaluate", str(scene), "--out", str(tmp_path / "out")]) == 0
+    assert main(["evaluate", str(scene), "--out", str(tmp_path / "out"), "--maps", "grid"]) == 0
     capsys.readouterr()
     import layout_opt.outputs
 

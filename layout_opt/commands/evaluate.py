@@ -23,8 +23,13 @@ def register(sub):
     p.add_argument("--rrd", type=Path, metavar="FILE", help="also record the scene for the rerun viewer (open with: rerun FILE)")
     p.add_argument("--max-points", type=int, default=DEFAULT_MAX_POINTS, help=f"refuse larger grids (default {DEFAULT_MAX_POINTS:,})")
     p.add_argument(
+        "--maps", choices=("safe", "grid"), default="safe",
+        help="safe (default): STL maps that contain every non-feasible position (mss.safe_maps; summary.json states "
+        "their volumes and over-reach); grid: today's surfaces around the grid points (faster, not conservative)",
+    )
+    p.add_argument(
         "--collision-map", choices=("grid", "exact"), default="grid",
-        help="collision_map.stl from the grid (default) or the exact mesh of mss.exact_map (slower; adds exact_volume_m3)",
+        help="with --maps grid: collision_map.stl from the grid (default) or the exact mesh of mss.exact_map (adds exact_volume_m3)",
     )
     add_json_flag(p)
     p.set_defaults(run=run)
@@ -46,6 +51,8 @@ def run(args, console: Console) -> Outcome:
     extent = max(high - low for low, high in zip(scene.workspace.min, scene.workspace.max))
     if args.inflate > extent:
         raise UsageError(f"--inflate: {args.inflate:g} m is more than the workspace is long ({extent:g} m); give a margin of a few cm")
+    if args.maps == "safe" and (args.inflate > 0 or args.collision_map == "exact"):
+        raise UsageError("--inflate and --collision-map apply to grid maps only; add --maps grid (safe maps contain the exact collision map)")
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out: '{args.out}' exists and is not a folder; choose another path")
     from mss.evaluate import evaluate  # the evaluator stack, once the input is known to be good
@@ -55,16 +62,20 @@ def run(args, console: Console) -> Outcome:
 
     with stage_progress(console, enabled=args.method == "reference") as progress:
         maps = evaluate(scene, args.method, progress=progress)
-    exact = None
+    exact = safe = None
+    if args.maps == "safe":
+        from mss.safe_maps import safe_maps
+
+        safe = safe_maps(scene)
     if args.collision_map == "exact":
         from mss.exact_map import exact_collision_map
 
         exact = exact_collision_map(scene)
         maps.timings["exact_collision_map"] = sum(exact.timings.values())
-    data = summary(maps, scene.name, args.scene, args.method, exact_volume=None if exact is None else exact.volume)
+    data = summary(maps, scene.name, args.scene, args.method, exact_volume=None if exact is None else exact.volume, safe=safe)
     with staged_folder(args.out) as staging:  # a failure or Ctrl-C leaves --out as it was
         timings = write_evaluation(
-            staging, maps, data, args.inflate, scene.mss.coupling_offset, collision_mesh=None if exact is None else exact.mesh
+            staging, maps, data, args.inflate, scene.mss.coupling_offset, collision_mesh=None if exact is None else exact.mesh, safe=safe
         )
     _print_volumes(console, data, timings, args.out)
     if args.rrd is not None:
@@ -87,6 +98,11 @@ def _print_volumes(console: Console, data: dict, timings: dict, out: Path) -> No
     for key, volume in data["volume_m3"].items():
         table.add_row(key.replace("_", " "), f"{volume:.3f}", f"{volume / workspace:6.1%}", str(data["counts"][key]))
     console.print(table)
+    if "safe_maps" in data:
+        safe = data["safe_maps"]
+        volumes = ", ".join(f"{key.replace('_', ' ')} {volume:.3f} m^3" for key, volume in safe["volume_m3"].items())
+        console.print(f"safe maps (the STL files; every non-feasible position inside): {volumes}; "
+                      f"over-reach at most {max(safe['over_reach_m'].values()):.3f} m")
     if "exact_volume_m3" in data:
         console.print(f"exact collision map (collision_map.stl): {data['exact_volume_m3']['collision_infeasible']:.4f} m^3")
     blocking = ", ".join(f"{name} {count}" for name, count in data["blocked_by"].items())

@@ -13,6 +13,10 @@ def register(sub):
     p.add_argument("--candidate", type=int, metavar="ID", help="candidate id (default: the best of the run)")
     p.add_argument("--out", type=Path, required=True, help="bundle folder (created after validation; a previous bundle there is replaced)")
     add_json_flag(p)
+    p.add_argument(
+        "--maps", choices=("safe", "grid"), default="safe",
+        help="safe (default): STL maps that contain every non-feasible position; grid: surfaces around the grid points (not conservative)",
+    )
     p.set_defaults(run=run)
 
 
@@ -22,7 +26,7 @@ def run(args, console: Console) -> Outcome:
     view = open_run(args.run_dir)
     candidate = choose_candidate(view, args.candidate)
     check_out_folder(args.out)
-    result = export_bundle(view, candidate, args.out)
+    result = export_bundle(view, candidate, args.out, args.maps)
     box = sum(result.after[k] for k in ("feasible", "infeasible"))
     before, after = result.before["feasible"], result.after["feasible"]
     console.print(

@@ -24,7 +24,7 @@ def test_version(capsys):
 
 def test_evaluate_json_is_one_object_on_stdout_and_lines_are_not_wrapped(tmp_path, scene_file, capsys):
     out = tmp_path / ("a-folder-with-a-long-name-" * 4) / "out"
-    assert main(["evaluate", str(scene_file), "--out", str(out), "--json"]) == 0
+    assert main(["evaluate", str(scene_file), "--out", str(out), "--json", "--maps", "grid"]) == 0
     captured = capsys.readouterr()
     result = json.loads(captured.out)  # one object, nothing else on stdout
     written = json.loads((out / "summary.json").read_text())

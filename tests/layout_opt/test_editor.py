@@ -216,7 +216,7 @@ def test_save_writes_a_new_scene_that_reloads_equal_and_guards_the_original(edit
     editor.panel.save_button.value = True  # a click: viser calls the button's callbacks
     assert editor.panel.save_message.content == f"saved to '{target}'"
     assert editor.panel.overwrite.value is False  # the confirmation is for one save only
-    assert main(["evaluate", str(target), "--out", str(tmp_path / "out")]) == 0
+    assert main(["evaluate", str(target), "--out", str(tmp_path / "out"), "--maps", "grid"]) == 0
 
 
 def test_edit_opens_a_run_candidate_with_the_journals_volume_and_status(tmp_path):

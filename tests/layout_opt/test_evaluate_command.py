@@ -20,7 +20,7 @@ def test_evaluate_writes_every_output(tmp_path, scene_file):
     out = tmp_path / "out"
     assert main(["evaluate", str(scene_file), "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert set(summary) == {"scene", "scene_sha256", "version", "method", "grid", "volume_m3", "counts", "blocked_by"}
+    assert set(summary) == {"scene", "scene_sha256", "version", "method", "grid", "volume_m3", "safe_maps", "counts", "blocked_by"}
     assert summary["grid"]["count"] == int(np.prod(summary["grid"]["shape"]))
     assert set(summary["blocked_by"]) == {"block", "table"}
     timing = json.loads((out / "timing.json").read_text())
@@ -36,25 +36,39 @@ def test_evaluate_writes_every_output(tmp_path, scene_file):
         assert at_d.is_watertight and at_d.volume > 0, stem
         np.testing.assert_allclose(at_e.bounds, at_d.bounds - [0, 0, offset], atol=1e-5)
     infeasible = trimesh.load_mesh(out / "infeasible_map.stl")
+    assert infeasible.contains(arrays["points"][~arrays["feasible"]]).all()  # safe: every infeasible point inside
+    for stem, key in zip(MAP_STEMS, ("collision_infeasible", "force_infeasible", "infeasible")):
+        assert trimesh.load_mesh(out / f"{stem}.stl").volume == pytest.approx(summary["safe_maps"]["volume_m3"][key], rel=1e-6)
+        assert (out / f"{stem}.stl").read_bytes()[:20] == b"mss-layout safe map:"
+
+
+def test_grid_maps_are_the_grid_surfaces(tmp_path, scene_file):
+    out = tmp_path / "out"
+    assert main(["evaluate", str(scene_file), "--out", str(out), "--maps", "grid"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert "safe_maps" not in summary
+    arrays = np.load(out / "maps.npz")
+    infeasible = trimesh.load_mesh(out / "infeasible_map.stl")
     np.testing.assert_array_equal(infeasible.contains(arrays["points"]), ~arrays["feasible"])
+    assert b"NOT conservative" in (out / "infeasible_map.stl").read_bytes()[:80]
 
 
 def test_same_scene_gives_the_same_summary_bytes(tmp_path, scene_file):
     for name in ("a", "b"):
-        assert main(["evaluate", str(scene_file), "--out", str(tmp_path / name)]) == 0
+        assert main(["evaluate", str(scene_file), "--out", str(tmp_path / name), "--maps", "grid"]) == 0
     assert (tmp_path / "a" / "summary.json").read_bytes() == (tmp_path / "b" / "summary.json").read_bytes()
 
 
 def test_reference_method_gives_the_same_volumes(tmp_path, scene_file):
-    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "f")]) == 0
-    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "r"), "--method", "reference"]) == 0
+    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "f"), "--maps", "grid"]) == 0
+    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "r"), "--method", "reference", "--maps", "grid"]) == 0
     fast, reference = (json.loads((tmp_path / n / "summary.json").read_text()) for n in ("f", "r"))
     assert fast["volume_m3"] == reference["volume_m3"] and reference["method"] == "reference"
 
 
 def test_inflate_grows_the_maps(tmp_path, scene_file):
-    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "plain")]) == 0
-    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "grown"), "--inflate", "0.05"]) == 0
+    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "plain"), "--maps", "grid"]) == 0
+    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "grown"), "--inflate", "0.05", "--maps", "grid"]) == 0
     plain, grown = (trimesh.load_mesh(tmp_path / n / "collision_map.stl") for n in ("plain", "grown"))
     assert grown.is_watertight and grown.volume > plain.volume
 

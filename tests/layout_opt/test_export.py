@@ -53,6 +53,19 @@ def test_bundle_holds_every_file(bundle):
     assert '<robot name="mss_test-lab">' in (bundle / "mss.urdf").read_text()
 
 
+def test_bundle_maps_are_safe_and_say_so(bundle):
+    summary = json.loads((bundle / "summary.json").read_text())
+    safe = summary["safe_maps"]
+    assert set(safe["volume_m3"]) == {"collision_infeasible", "force_infeasible", "infeasible"}
+    report = (bundle / "report.md").read_text()
+    assert "**conservative**" in report and "lab frame B" in report and "coupling point E" in report
+    assert f"{safe['over_reach_m']['force_infeasible']:.4f} m (force)" in report
+    for stem in STEMS:
+        header = (bundle / f"{stem}_E.stl").read_bytes()[:80].decode("ascii")
+        assert header.startswith("mss-layout safe map: every non-feasible E inside; over-reach <= ") and "frame B" in header
+        assert trimesh.load_mesh(bundle / f"{stem}.stl").is_watertight
+
+
 def test_exported_scene_reproduces_the_journal_exactly(bundle, candidates):
     best = best_of(candidates)
     maps = evaluate(load_scene(bundle / "scene.yaml"))
@@ -78,7 +91,7 @@ def test_stl_maps_are_closed_with_positive_volume(bundle):
 def test_report_names_the_moves_in_words(run_dir, candidates, tmp_path):
     chosen = next(c for c in candidates if c.status == "ok" and c.id > 0)
     out = tmp_path / "bundle"
-    assert main(["export", str(run_dir), "--candidate", str(chosen.id), "--out", str(out)]) == 0
+    assert main(["export", str(run_dir), "--candidate", str(chosen.id), "--out", str(out), "--maps", "grid"]) == 0
     report = (out / "report.md").read_text()
     dx, dy = chosen.values[0] - 3.0, chosen.values[1] - 2.5
     assert f"move block {abs(dx):.2f} m in {'+' if dx > 0 else '-'}x and {abs(dy):.2f} m in {'+' if dy > 0 else '-'}y, turn it " in report
@@ -103,7 +116,7 @@ def test_change_words():
 
 def test_second_export_replaces_the_bundle_cleanly(run_dir, candidates, tmp_path):
     out = tmp_path / "bundle"
-    assert main(["export", str(run_dir), "--out", str(out)]) == 0
+    assert main(["export", str(run_dir), "--out", str(out), "--maps", "grid"]) == 0
     first = {p.name: p.read_bytes() for p in out.iterdir() if p.suffix in (".yaml", ".md", ".json", ".stl")}
     manifest = json.loads((out / MANIFEST).read_text())
     manifest["files"].append("meshes/old_fixture.stl")  # as if an earlier export had used another mesh
@@ -111,12 +124,12 @@ def test_second_export_replaces_the_bundle_cleanly(run_dir, candidates, tmp_path
     (out / "meshes" / "old_fixture.stl").write_bytes(b"stale")
     (out / "notes.txt").write_text("the lab team's own notes")
     other = next(c for c in candidates if c.status == "ok" and c.id != best_of(candidates).id)
-    assert main(["export", str(run_dir), "--candidate", str(other.id), "--out", str(out)]) == 0
+    assert main(["export", str(run_dir), "--candidate", str(other.id), "--out", str(out), "--maps", "grid"]) == 0
     assert not (out / "meshes" / "old_fixture.stl").exists()
     assert (out / "notes.txt").read_text() == "the lab team's own notes"
     assert not [p for p in out.rglob("*") if ".tmp" in p.name]
     assert json.loads((out / "summary.json").read_text())["run"]["candidate"] == other.id
-    assert main(["export", str(run_dir), "--out", str(out)]) == 0
+    assert main(["export", str(run_dir), "--out", str(out), "--maps", "grid"]) == 0
     again = {p.name: p.read_bytes() for p in out.iterdir() if p.suffix in (".yaml", ".md", ".json", ".stl")}
     assert again == first
 
@@ -180,7 +193,7 @@ def test_bundle_lab_files_hold_the_layout_and_its_maps(bundle):
 
 def test_export_json_names_the_bundle(run_dir, candidates, tmp_path, capsys):
     out = tmp_path / "bundle"
-    assert main(["export", str(run_dir), "--out", str(out), "--json"]) == 0
+    assert main(["export", str(run_dir), "--out", str(out), "--json", "--maps", "grid"]) == 0
     result = json.loads(capsys.readouterr().out)
     best = best_of(candidates)
     assert (result["command"], result["exit_status"], result["candidate"]) == ("export", 0, best.id)

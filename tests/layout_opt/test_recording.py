@@ -123,7 +123,7 @@ def test_no_record_writes_no_recording(tmp_path):
 
 def test_evaluate_records_one_scene_as_candidate_zero(tmp_path, scene_file):
     rrd = tmp_path / "review" / "scene.rrd"
-    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "out"), "--rrd", str(rrd)]) == 0
+    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "out"), "--rrd", str(rrd), "--maps", "grid"]) == 0
     rows = read(rrd)
     assert scalars(rows, "/volumes/feasible_m3") == {0: evaluate(load_scene(scene_file)).volumes["feasible"]}
     assert {"/lab/maps/collision", "/lab/maps/force", "/lab/feasible_points", "/candidate"} <= set(rows)

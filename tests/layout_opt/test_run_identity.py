@@ -135,7 +135,7 @@ def test_a_baseline_without_volume_ends_the_run_cleanly(tmp_path, capsys, change
 def test_export_reads_the_journal_read_only(short_run, tmp_path, capsys):
     experiment, run_dir = short_run
     before = folder_digest(run_dir)
-    assert main(["export", str(run_dir), "--out", str(tmp_path / "bundle")]) == 0, capsys.readouterr().err
+    assert main(["export", str(run_dir), "--out", str(tmp_path / "bundle"), "--maps", "grid"]) == 0, capsys.readouterr().err
     assert folder_digest(run_dir) == before
     url = read_only_url(default_storage(run_dir))
     meta = optuna.load_study(study_name=STUDY_NAME, storage=url).user_attrs["meta"]

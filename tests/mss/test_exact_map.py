@@ -178,7 +178,7 @@ def test_evaluate_command_writes_the_exact_map(tmp_path, mesh_path, capsys):
     scene_file = tmp_path / "scene.yaml"
     save_scene(scene, scene_file)
     out = tmp_path / "out"
-    assert main(["evaluate", str(scene_file), "--out", str(out), "--collision-map", "exact"]) == 0
+    assert main(["evaluate", str(scene_file), "--out", str(out), "--collision-map", "exact", "--maps", "grid"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     keys = list(summary)
     assert keys[keys.index("volume_m3") + 1] == "exact_volume_m3"
@@ -190,6 +190,6 @@ def test_evaluate_command_writes_the_exact_map(tmp_path, mesh_path, capsys):
     np.testing.assert_allclose(at_e.bounds, at_d.bounds - [0, 0, scene.mss.coupling_offset], atol=1e-5)
     assert "exact collision map" in capsys.readouterr().out
     # grid is the default; --inflate applies to grid maps only
-    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "grid")]) == 0
+    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "grid"), "--maps", "grid"]) == 0
     assert "exact_volume_m3" not in json.loads((tmp_path / "grid" / "summary.json").read_text())
-    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "x"), "--collision-map", "exact", "--inflate", "0.1"]) == 2
+    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "x"), "--collision-map", "exact", "--inflate", "0.1", "--maps", "grid"]) == 2

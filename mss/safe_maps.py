@@ -1,0 +1,127 @@
+"""Safe (conservative) non-feasibility maps: closed meshes that contain every non-feasible D.
+
+Data form: a `SafeMaps` holds the three maps for point D as closed, outward-wound meshes in the
+lab frame B [m] (by file stem: collision_map, force_map, infeasible_map), their volumes [m^3]
+and the over-reach [m]; `meshes()` adds the `_E` maps for point E (shifted down by the coupling
+offset), `header(stem)` the 80-byte STL header that says what a map is.
+
+What is guaranteed, within the workspace box grown by BOX_MARGIN (the maps end there, so no
+position of the workspace box lies on a map's surface):
+- collision_map: the exact shadow-volume map of `mss.exact_map` (every D whose cables, platform
+  or rod touch an obstacle; conservative by its stated polytope excess, a fraction of a
+  millimetre, `ExactCollisionMap.d_space_bound`);
+- force_map: the cells `mss.certified_cells` keeps with `mss.safe_force.ForceCells`; a cell is
+  dropped only where every D in it is proven force-feasible, so every force-infeasible D lies
+  inside. The cells' voxel-boundary surface (`mss.voxel_mesh`) contains them all;
+- infeasible_map: the union of those two and of the cells kept for the cable length limits.
+
+Over-reach: a point of a map lies at most `over_reach[key]` from a non-feasible position of its
+kind, measured on the kept cells (`mss.certified_cells.over_reach`: half a cell diagonal plus
+the largest distance from a kept cell's centre to a centre proven non-feasible).
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import trimesh
+
+from .certified_cells import CellLattice, cell_lattice, certified_cells, over_reach
+from .exact_map import exact_collision_map, output_mesh
+from .safe_force import ForceCells, LengthCells, probe_distances
+from .solids import to_manifold
+from .voxel_mesh import cells_mesh
+
+BOX_MARGIN = 0.01  # [m] the maps cover the workspace box grown by this, so no workspace point lies on their surface
+DEFAULT_CELL_DIAGONAL = 0.03  # [m] finest cell diagonal of the force and length maps
+MAP_KEYS = {"collision_map": "collision_infeasible", "force_map": "force_infeasible", "infeasible_map": "infeasible"}
+
+
+@dataclass(frozen=True)
+class SafeMaps:
+    lattice: CellLattice
+    meshes_d: dict  # file stem -> closed trimesh for point D, lab frame B
+    over_reach: dict  # volume key -> [m]
+    coupling_offset: float  # [m]
+    timings: dict = field(default_factory=dict, compare=False)
+    stats: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def volumes(self) -> dict:
+        """[m^3] of each map's mesh, by volume key (collision_infeasible, ...)."""
+        return {key: float(self.meshes_d[stem].volume) if len(self.meshes_d[stem].faces) else 0.0 for stem, key in MAP_KEYS.items()}
+
+    @property
+    def largest_over_reach(self) -> float:
+        return max(self.over_reach.values())
+
+    def meshes(self) -> dict:
+        """The six maps by file stem: `<stem>` for D and `<stem>_E` for E."""
+        meshes = {}
+        for stem, mesh in self.meshes_d.items():
+            meshes[stem] = mesh
+            meshes[f"{stem}_E"] = mesh.copy().apply_translation([0.0, 0.0, -self.coupling_offset])
+        return meshes
+
+    def header(self, stem: str) -> bytes:
+        """80-byte STL header: what the map holds, its over-reach, frame and point, in short."""
+        point = "E" if stem.endswith("_E") else "D"
+        reach = self.over_reach[MAP_KEYS[stem.removesuffix("_E")]]
+        text = f"mss-layout safe map: every non-feasible {point} inside; over-reach <= {reach:.3f} m; frame B"
+        return text.encode("ascii")[:80].ljust(80, b" ")
+
+    def summary(self) -> dict:
+        """What summary.json says about the safe maps (volumes [m^3], over-reach [m])."""
+        return {
+            "volume_m3": self.volumes,
+            "over_reach_m": dict(self.over_reach),
+            "cell_size_m": [float(v) for v in self.lattice.finest_size],
+            "frame": "B",
+            "point": "D (the _E maps: E)",
+        }
+
+
+def safe_maps(scene, cell_diagonal: float = DEFAULT_CELL_DIAGONAL) -> SafeMaps:
+    """The three safe maps of `scene`; force and length cells of diagonal <= `cell_diagonal` [m]."""
+    timings, clock = {}, time.perf_counter()
+
+    def lap(stage):
+        nonlocal clock
+        now = time.perf_counter()
+        timings[stage] = now - clock
+        clock = now
+
+    workspace = scene.workspace
+    low, high = np.asarray(workspace.min, float) - BOX_MARGIN, np.asarray(workspace.max, float) + BOX_MARGIN
+    grown = scene.model_copy(update={"workspace": workspace.model_copy(update={"min": tuple(low), "max": tuple(high)})})
+    lattice = cell_lattice(low, high, cell_diagonal)
+    collision = exact_collision_map(grown)
+    lap("collision_map")
+    stats, reach = {}, {}
+    force, force_witness, stats["force"] = certified_cells(lattice, ForceCells(scene.mss).classify)
+    probe = lambda points: probe_distances(scene.mss, points)  # noqa: E731
+    reach["force_infeasible"] = over_reach(lattice, force, force_witness, probe)
+    lap("force_cells")
+    lengths, length_witness, stats["lengths"] = certified_cells(lattice, LengthCells(scene.mss).classify)
+    lap("length_cells")
+    reach["collision_infeasible"] = max(collision.d_space_bound.values(), default=0.0)
+    other = force | lengths
+    reach["infeasible"] = max(reach["collision_infeasible"], over_reach(lattice, other, force_witness | length_witness, probe))
+    force_mesh = cells_mesh(force, lattice.box_min, lattice.finest_size)
+    other_mesh = cells_mesh(other, lattice.box_min, lattice.finest_size) if lengths.any() else force_mesh
+    meshes = {
+        "collision_map": collision.mesh,
+        "force_map": force_mesh,
+        "infeasible_map": mesh_union(collision.mesh, other_mesh),
+    }
+    lap("meshes")
+    return SafeMaps(lattice, meshes, reach, scene.mss.coupling_offset, timings, stats)
+
+
+def mesh_union(first: trimesh.Trimesh, second: trimesh.Trimesh) -> trimesh.Trimesh:
+    """Union of two closed meshes (manifold3d), as a mesh that stays closed in float32 STL."""
+    if len(first.faces) == 0:
+        return second
+    if len(second.faces) == 0:
+        return first
+    return output_mesh(to_manifold(first.vertices, first.faces) + to_manifold(second.vertices, second.faces))
