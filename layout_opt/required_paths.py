@@ -14,6 +14,7 @@ import numpy as np
 
 from mss.errors import InputFileError
 from mss.kinematics import platform_from_coupling
+from mss.path_file import read_path_csv
 from mss.validation import FileModel
 
 WORKSPACE_TOLERANCE = 1e-9  # [m] a row this close outside the workspace box still counts as inside
@@ -44,8 +45,6 @@ class PathVerdict(NamedTuple):
 
 def load_required_paths(experiment_path: Path, entries, scene, error: type[InputFileError]) -> tuple[PathRequirement, ...]:
     """Read every required path of an experiment; `error` (file, key, problem, fix) if one is unusable."""
-    from mss.path_check import read_path_csv  # with the checks: an experiment without paths needs neither
-
     requirements = []
     low, high = np.asarray(scene.workspace.min) - WORKSPACE_TOLERANCE, np.asarray(scene.workspace.max) + WORKSPACE_TOLERANCE
     for index, entry in enumerate(entries):

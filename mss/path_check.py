@@ -36,9 +36,7 @@ radius only at the far ends (a cable's end at its pulley; the rod's end at E). T
 a cable at D lies in the platform sphere when r_p >= r_c.
 """
 
-import csv
 import math
-from pathlib import Path
 from typing import NamedTuple
 
 import fcl
@@ -46,25 +44,12 @@ import numpy as np
 
 from .collision import fcl_obstacle, has_coupling_rod, inside_surface, objects_collide, quaternion_z_to
 from .conditions import MARGIN_TOLERANCE
-from .errors import InputFileError
 from .kinematics import cable_geometry
 from .tension import tension_margin
 
-COLUMNS = ("x", "y", "z")
-OPTIONAL_COLUMNS = ("t",)
 TENSION_START_STEP = 0.02  # [m] first sampling of a move for the tension certificate
 TENSION_RESOLUTION = 1e-6  # [m] a gap this short that the certificate cannot close counts as infeasible
 DEGENERATE_THICKNESS = 1e-9  # [m] a swept triangle thinner than this is tested as segments
-
-
-class PathFileError(InputFileError):
-    """A path CSV file is unusable (missing column, bad number, too few rows)."""
-
-
-class PathInput(NamedTuple):
-    points: np.ndarray  # (N, 3) [m] as written (point E or D)
-    times: np.ndarray | None  # (N,) [s] or None
-    lines: np.ndarray  # (N,) int, the file line of each row (header is line 1)
 
 
 class MoveProblem(NamedTuple):
@@ -87,67 +72,6 @@ class PathCheck(NamedTuple):
     @property
     def first_problem(self) -> MoveProblem | None:
         return self.problems[0] if self.problems else None
-
-
-# --- the file ----------------------------------------------------------------------------------
-
-
-def read_path_csv(path) -> PathInput:
-    """Read a path CSV: a header naming x, y, z (and optionally t), then one position per row.
-
-    Raises `PathFileError` with one line (file, line, column, problem, fix) on any bad input.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise PathFileError(path, "", "file not found", "check the path")
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except OSError as problem:
-        raise PathFileError(path, "", f"cannot be read ({problem.strerror})", "check its permissions") from None
-    except UnicodeDecodeError:
-        raise PathFileError(path, "", "not a UTF-8 text file", "give a CSV file with a header x,y,z") from None
-    reader = csv.reader(text.splitlines())
-    try:
-        rows = [(number, row) for number, row in enumerate(reader, start=1) if any(c.strip() for c in row)]
-    except csv.Error as problem:
-        raise PathFileError(path, f"line {reader.line_num}", f"not a readable CSV row ({problem})", "give one position per row: x,y,z") from None
-    if not rows:
-        raise PathFileError(path, "", "file is empty", "write a header x,y,z and at least two rows")
-    header_line, header = rows[0]
-    names = [name.strip().lower() for name in header]
-    allowed = COLUMNS + OPTIONAL_COLUMNS
-    for name in names:
-        if name not in allowed:
-            raise PathFileError(path, f"line {header_line} (header)", f"unknown column '{name}'", "columns are x, y, z and optionally t")
-        if names.count(name) > 1:
-            raise PathFileError(path, f"line {header_line} (header)", f"column '{name}' appears twice", "name each column once")
-    for name in COLUMNS:
-        if name not in names:
-            raise PathFileError(path, f"line {header_line} (header)", f"missing column '{name}'", "the header must name x, y and z")
-    data = rows[1:]
-    if len(data) < 2:
-        raise PathFileError(path, "", f"{len(data)} position row(s); a path needs at least 2", "add rows")
-    values = np.empty((len(data), len(names)))
-    for k, (number, row) in enumerate(data):
-        if len(row) != len(names):
-            raise PathFileError(path, f"line {number}", f"{len(row)} fields, the header has {len(names)}", "give one value per column")
-        for j, (name, field) in enumerate(zip(names, row)):
-            try:
-                value = float(field)
-            except ValueError:
-                raise PathFileError(path, f"line {number}, column '{name}'", f"'{field.strip()}' is not a number", "write a number in metres (t in seconds)") from None
-            if not math.isfinite(value):
-                raise PathFileError(path, f"line {number}, column '{name}'", f"{field.strip()} is not finite", "write a finite number")
-            values[k, j] = value
-    points = values[:, [names.index(name) for name in COLUMNS]]
-    times = values[:, names.index("t")] if "t" in names else None
-    lines = np.array([number for number, _ in data])
-    if times is not None:
-        backwards = np.nonzero(np.diff(times) <= 0)[0]
-        if len(backwards):
-            k = backwards[0] + 1
-            raise PathFileError(path, f"line {lines[k]}, column 't'", f"t = {times[k]:g} does not increase (previous {times[k - 1]:g})", "times must increase")
-    return PathInput(points, times, lines)
 
 
 # --- the check ---------------------------------------------------------------------------------

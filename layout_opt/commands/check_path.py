@@ -29,13 +29,14 @@ def register(sub):
 
 
 def run(args, console: Console) -> Outcome:
+    from mss.path_file import read_path_csv
     from mss.scene import load_scene
 
+    path = read_path_csv(args.path)  # before the scene, whose meshes need trimesh
     scene = load_scene(args.scene)
     from mss.kinematics import platform_from_coupling
-    from mss.path_check import check_path, read_path_csv
+    from mss.path_check import check_path  # the evaluator stack, once the input is known to be good
 
-    path = read_path_csv(args.path)
     points = path.points if args.point == "D" else platform_from_coupling(path.points, scene.mss.coupling_offset)
     result = check_path(scene, points)
     moves = f"{result.moves} move{'s' if result.moves != 1 else ''}"

@@ -55,6 +55,7 @@ def refusals(tmp_path) -> list[list[str]]:
         ["evaluate", missing, "--out", out],
         ["urdf", missing, "-o", str(tmp_path / "mss.urdf")],
         ["check-path", missing, str(tmp_path / "path.csv")],
+        ["check-path", str(misspelt_scene), str(bad_yaml)],  # the path file is read first
         ["bench", missing],
         ["edit", missing],
         ["optimise", str(experiment), "--out", out],

@@ -10,7 +10,8 @@ from mss.collision import collisions_reference
 from mss.errors import MssError
 from mss.evaluate import check_points
 from mss.kinematics import cable_geometry
-from mss.path_check import PathFileError, certified_radius, check_path, read_path_csv
+from mss.path_check import certified_radius, check_path
+from mss.path_file import PathFileError, read_path_csv
 from mss.scene import MSS, Cylinder, Obstacle, Pose, Pulley, Scene, Workspace, save_scene
 from mss.tension import tension_margin
 
