@@ -91,8 +91,6 @@ def _stored_meta(run_dir: Path, url: str) -> dict:
 def open_run(run_dir) -> RunView:
     """Read RUN_DIR (never writing to it); `RunDirError` in one line if it is not a usable run."""
     run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise RunDirError(f"RUN_DIR '{run_dir}' is not a folder; give the --out folder of an mss-layout optimise run")
     info = read_run_info(run_dir)
     try:
         experiment_path = Path(info["experiment"])

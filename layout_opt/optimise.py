@@ -28,9 +28,10 @@ from .commands.outcome import Outcome
 from .errors import NoAdmissibleLayout, RunDirError, UsageError
 from .experiment import ExperimentError, load_experiment
 from .progress import Counter
+from .run_settings import RunSettings
 
 if TYPE_CHECKING:  # the search stack (Optuna, rerun, the evaluator) is imported where it runs
-    from .run import Run, RunSettings
+    from .run import Run
 
 
 RUN_INFO = "run.json"
@@ -85,7 +86,7 @@ def _refuse_if_in_use(run_dir: Path) -> None:
             raise RunDirError(f"--out: '{run_dir}' is in use by {holder}; wait until it ends, or choose another folder") from None
 
 
-def write_run_info(run_dir: Path, experiment_path: Path, experiment, settings: "RunSettings", storage: str | None) -> None:
+def write_run_info(run_dir: Path, experiment_path: Path, experiment, settings: RunSettings, storage: str | None) -> None:
     """RUN_DIR/run.json: which experiment, scene, settings and journal made the run.
 
     `storage` is null for the default journal, RUN_DIR/study.db, so that a moved RUN_DIR works.
@@ -101,8 +102,8 @@ def write_run_info(run_dir: Path, experiment_path: Path, experiment, settings: "
 
 def read_run_info(run_dir: Path) -> dict:
     """The run.json of RUN_DIR; `RunDirError` if RUN_DIR is not a run folder."""
-    from .run import RunSettings
-
+    if not Path(run_dir).is_dir():
+        raise RunDirError(f"RUN_DIR '{run_dir}' is not a folder; give the --out folder of an mss-layout optimise run")
     path = Path(run_dir) / RUN_INFO
     if not path.is_file():
         raise RunDirError(f"'{run_dir}' is not a run folder of mss-layout optimise (no {RUN_INFO})")
@@ -114,7 +115,7 @@ def read_run_info(run_dir: Path) -> dict:
         raise RunDirError(f"{path}: corrupted ({type(error).__name__}: {error}); the journal study.db may still be intact") from None
 
 
-def check_settings(settings: "RunSettings", overrides: dict, experiment_path: Path, max_points: int) -> None:
+def check_settings(settings: RunSettings, overrides: dict, experiment_path: Path, max_points: int) -> None:
     """Refuse settings that would hang or exhaust the machine, naming the flag or the file's key."""
 
     def refuse(key: str, problem: str, fix: str):
@@ -143,11 +144,10 @@ def check_settings(settings: "RunSettings", overrides: dict, experiment_path: Pa
             raise UsageError(f"--scheduler '{settings.scheduler}': not a scheduler address ({error}); give tcp://HOST:PORT or 'local'") from None
 
 
-def resumed_settings(run_dir: Path, info: dict, file_settings: "RunSettings", overrides: dict, storage: str | None, console: Console):
+def resumed_settings(run_dir: Path, info: dict, file_settings: RunSettings, overrides: dict, storage: str | None, console: Console):
     """(settings, storage) of a resume: those of run.json; a flag that differs is refused, except a
     larger --budget (an extension, announced; not for an optimiser that plans by the budget)."""
     from .optimisers import OPTIMISERS
-    from .run import RunSettings
 
     stored = RunSettings(**info["settings"])
     settings = stored
@@ -234,7 +234,7 @@ def _optimise(experiment_path, run_dir, overrides, resume, console, record, max_
     from .executors import make_executor
     from .journal import JOURNAL_ERRORS, check_storage_url, database_problem
     from .recording import RECORDING_NAME, Recorder
-    from .run import Run, RunSettings
+    from .run import Run
 
     settings = RunSettings(**(experiment.optimiser.model_dump() | overrides | _front_method(experiment, overrides)))
     info = read_run_info(run_dir) if resume and (run_dir / RUN_INFO).is_file() else None

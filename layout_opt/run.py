@@ -10,7 +10,6 @@ with their stored design), and ends with the candidates of an uninterrupted run.
 import hashlib
 import json
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -24,19 +23,10 @@ from .journal import STUDY_NAME, Candidate, Journal, default_storage
 from .optimisers import Told, make_optimiser
 from .optimisers.base import Optimiser
 from .relocation import RelocationEffort
+from .run_settings import RunSettings
 
 PROPOSAL_CAP = 10  # a run stops after this many times `budget` proposals at most
 WAIT_S = 0.2  # s between looks at a journal another driver is writing
-
-
-@dataclass(frozen=True)
-class RunSettings:
-    method: str
-    budget: int
-    seed: int
-    workers: int
-    executor: str = "local"  # "local" or "dask"; where candidates run, never what they are
-    scheduler: str | None = None  # Dask scheduler address, or "local" for a LocalCluster
 
 
 def mesh_hashes(scene) -> dict[str, str]:

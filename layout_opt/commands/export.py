@@ -21,6 +21,9 @@ def register(sub):
 
 
 def run(args, console: Console) -> Outcome:
+    from ..optimise import read_run_info
+
+    read_run_info(args.run_dir)  # a folder that is no run is refused before the export stack loads
     from ..export import check_out_folder, choose_candidate, export_bundle, open_run
 
     view = open_run(args.run_dir)

@@ -58,6 +58,8 @@ def refusals(tmp_path) -> list[list[str]]:
         ["check-path", str(misspelt_scene), str(bad_yaml)],  # the path file is read first
         ["bench", missing],
         ["edit", missing],
+        ["export", str(tmp_path / "no_such_run"), "--out", out],
+        ["export", str(tmp_path / "experiment"), "--out", out],  # a folder, but no run.json
         ["optimise", str(experiment), "--out", out],
         ["optimise", missing, "--out", out],
         ["compare", str(misspelt_scene), missing, "--out", out],

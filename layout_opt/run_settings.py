@@ -1,0 +1,17 @@
+"""The settings of a run (`mss-layout optimise` flags over the experiment's `optimiser` keys).
+
+A module of its own, without the search stack, so that run.json can be checked (and a folder
+that is no run refused) without importing Optuna or the evaluator.
+"""
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    method: str
+    budget: int
+    seed: int
+    workers: int
+    executor: str = "local"  # "local" or "dask"; where candidates run, never what they are
+    scheduler: str | None = None  # Dask scheduler address, or "local" for a LocalCluster
