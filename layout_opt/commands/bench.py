@@ -1,7 +1,8 @@
 """`mss-layout bench`: time the fast evaluator against the paper's per-point reference.
 
-Runs `experiments/bench_evaluator.py` of this checkout (the paper's grid, search reuse and the
-scaling table); see that script for what is measured and how.
+Runs `mss.bench` (the paper's grid, search reuse and the scaling table); see it for what is
+measured and how. Without SCENE it times the repository's bundled lab, so an installed copy
+outside a checkout needs SCENE.
 """
 
 from pathlib import Path
@@ -12,14 +13,12 @@ from mss.grid import DEFAULT_MAX_POINTS, check_grid_size
 
 from ..errors import UsageError
 
-REPO = Path(__file__).resolve().parents[2]
-BENCH_SCRIPT = REPO / "experiments" / "bench_evaluator.py"
-DEFAULT_SCENE = REPO / "scenes" / "oos_lab" / "scene.yaml"
+DEFAULT_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "oos_lab" / "scene.yaml"  # in a checkout
 
 
 def register(sub):
     p = sub.add_parser("bench", help="time the fast evaluator against the per-point reference; scaling table")
-    p.add_argument("scene", nargs="?", type=Path, default=DEFAULT_SCENE, help="scene YAML file (default: the bundled lab)")
+    p.add_argument("scene", nargs="?", type=Path, help="scene YAML file (default: the bundled lab of a checkout)")
     p.add_argument("--quick", action="store_true", help="reference on 2,000 random grid points, its full cost extrapolated")
     p.add_argument("--no-scaling", action="store_true", help="skip the scaling table (10^3 .. 10^6 points, 10^2 .. 10^5 triangles)")
     p.add_argument("--repeats", type=int, default=20, metavar="N", help="warm calls per timing; the minimum is reported (default 20)")
@@ -29,8 +28,7 @@ def register(sub):
 
 
 def run(args, console: Console) -> int:
-    import importlib.util
-
+    from mss.bench import main
     from mss.scene import load_scene
 
     if args.repeats < 1:
@@ -39,15 +37,14 @@ def run(args, console: Console) -> int:
         raise UsageError(f"--max-points: must be at least 1, got {args.max_points}")
     if args.json is not None and (args.json.is_dir() or not args.json.parent.is_dir()):
         raise UsageError(f"--json: '{args.json}' must be a file path in an existing folder (not a folder)")
-    if not BENCH_SCRIPT.is_file():
-        raise UsageError(f"the benchmark script {BENCH_SCRIPT} is missing: run bench from a checkout of the repository")
+    if args.scene is None:
+        if not DEFAULT_SCENE.is_file():
+            raise UsageError("SCENE: this installed copy has no bundled lab (it is in the repository's scenes/); give a scene file")
+        args.scene = DEFAULT_SCENE
     scene = load_scene(args.scene)  # refuse a bad scene in one line before timing anything
     check_grid_size(scene.workspace, args.max_points, args.scene)
-    spec = importlib.util.spec_from_file_location("bench_evaluator", BENCH_SCRIPT)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
     argv = [str(args.scene), "--repeats", str(args.repeats), "--max-points", str(args.max_points)]
     argv += ["--quick"] if args.quick else []
     argv += ["--no-scaling"] if args.no_scaling else []
     argv += ["--json", str(args.json)] if args.json else []
-    return bench.main(argv)
+    return main(argv)
