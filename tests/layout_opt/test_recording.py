@@ -163,14 +163,17 @@ def test_a_killed_recorders_partial_file_is_removed(tmp_path, scene_file):
     assert not dead.exists() and foreign.exists() and (tmp_path / "scene.rrd").is_file()
 
 
-def blueprint_rows(path) -> dict:
-    """entity path -> {component: value} of the last blueprint in the file (the active one)."""
+def blueprint_stores(path) -> list[dict]:
+    """Per blueprint in the file (the reader lists them in no set order): entity path -> {component: value}."""
     reader = RrdReader(str(path))
-    found = {}
-    for chunk in reader.stream(store=reader.blueprints()[-1]).to_chunks():
-        batch = chunk.to_record_batch()
-        found[chunk.entity_path] = {n: batch.column(n).to_pylist()[-1] for n in batch.schema.names if ":" in n}
-    return found
+    stores = []
+    for store in reader.blueprints():
+        found = {}
+        for chunk in reader.stream(store=store).to_chunks():
+            batch = chunk.to_record_batch()
+            found[chunk.entity_path] = {n: batch.column(n).to_pylist()[-1] for n in batch.schema.names if ":" in n}
+        stores.append(found)
+    return stores
 
 
 def test_it_opens_on_the_best_with_a_best_marker_and_the_force_map_hidden(run_dir):
@@ -193,12 +196,14 @@ def test_it_opens_on_the_best_with_a_best_marker_and_the_force_map_hidden(run_di
             running, changes[c.id] = c.volumes["feasible_m3"], f"candidate {c.id}"
     assert set(marks) == set(changes) and all(changes[t] in marks[t] for t in marks)
     assert f"candidate {best.id}" in marks[max(marks)]
-    blueprint = blueprint_rows(run_dir / "recording.rrd")
-    names = [v.get("ViewBlueprint:display_name") for v in blueprint.values()]
-    assert any(n and f"opens on the best, candidate {best.id}" in n[0] for n in names)
-    assert blueprint["/time_panel"]["TimePanelBlueprint:timeline"] == ["candidate"]
-    hidden = {e for e, v in blueprint.items() if v.get("EntityBehavior:visible") == [False]}
-    assert len(hidden) == 1 and "/overrides/lab/maps/force/" in hidden.pop()
+    stores = blueprint_stores(run_dir / "recording.rrd")
+    titles = [[v["ViewBlueprint:display_name"][0] for v in store.values() if "ViewBlueprint:display_name" in v] for store in stores]
+    final = [store for store, names in zip(stores, titles) if any(f"opens on the best, candidate {best.id}" in n for n in names)]
+    assert len(stores) == 2 and len(final) == 1  # the blueprint at the start, and the one sent at the end
+    assert final[0]["/time_panel"]["TimePanelBlueprint:timeline"] == ["candidate"]
+    for store in stores:
+        hidden = {e for e, v in store.items() if v.get("EntityBehavior:visible") == [False]}
+        assert len(hidden) == 1 and "/overrides/lab/maps/force/" in hidden.pop()
 
 
 def best_of(ok):
