@@ -5,10 +5,10 @@ Optuna study is filled with every finished candidate: its design in the unit cub
 objectives (feasible volume, maximised; relocation effort, minimised) and one constraint value
 (0 for a candidate that meets every constraint, else its penalty score, so a smaller violation
 ranks better among the infeasible; Optuna's samplers read it from the trial, as `set_constraint`
-leaves it). A sampler seeded from (seed, generation) then asks the
-generation's trials, made admissible (`admissible`): a draw that breaks floor, keep-out or
-clearance is handed over (journaled as rejected) with its repair: the breaking obstacle's axes
-drawn again, the rest of the draw kept. (Bisection towards the baseline instead, measured on
+leaves it). A sampler seeded from (seed, generation) then asks the generation's trials, made
+admissible (`admissible`): a draw that breaks floor, keep-out or clearance is handed over
+(journaled as rejected) with its repair, the breaking obstacle's axes drawn again and the rest of
+the draw kept. (Bisection towards the baseline instead, measured on
 `experiments/trade_off_satellite.yaml`, crowded the front's cheap end and lost up to 12% of its
 hypervolume.) Proposals depend on the seed and the journal only; Optuna keeps nothing.
 """
@@ -26,6 +26,7 @@ from .admissible import admissible_proposals
 from .base import Optimiser, Told, generation_seed
 
 GENERATION_SIZE = 10
+
 
 class OptunaFront(Optimiser):
     """Base of the multi-objective optimisers: the study rebuilt from the journal, then asked."""
