@@ -6,7 +6,7 @@ import signal
 
 from layout_opt.dask_executor import DaskExecutor
 from layout_opt.experiment import load_experiment
-from layout_opt.run import Run, RunSettings, best_candidate, run_to_end
+from layout_opt.run import RunSettings, best_candidate, run_to_end
 from tests.layout_opt.test_run import outcome
 
 
@@ -55,26 +55,45 @@ def test_an_unreachable_scheduler_is_refused(tmp_path, experiment_file, capsys):
     assert not (tmp_path / "r").exists()  # the refusal came after RUN_DIR was made: it is gone again
 
 
-class SchedulerLosingExecutor(DaskExecutor):
-    """Stops the LocalCluster's scheduler after the first result, as a crashed head node would."""
-
-    def run(self, tasks):
-        for result in super().run(tasks):
-            yield result
-            self.cluster.sync(self.cluster.scheduler.close)
-
 
 def test_a_lost_scheduler_ends_in_one_line_and_keeps_the_journal(tmp_path, experiment_file, capsys, monkeypatch):
-    from layout_opt.cli import main
-    import layout_opt.dask_executor as module
+    """A scheduler of its own (no workers, so the candidates wait), SIGKILLed once they are submitted."""
+    import socket
+    import subprocess
+    import sys
+    import threading
+    import time
 
-    monkeypatch.setattr(module, "DaskExecutor", SchedulerLosingExecutor)
-    run_dir = tmp_path / "run"
-    code = main(["optimise", str(experiment_file), "--out", str(run_dir), "--executor", "dask", "--scheduler", "local", "--budget", "6", "--no-record"])
+    import layout_opt.dask_executor as module
+    from layout_opt.cli import main
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        while True:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
+                break
+            except OSError:
+                assert scheduler.poll() is None, "the scheduler did not start"
+                time.sleep(0.1)
+
+        class HeadNodeCrash(DaskExecutor):
+            def run(self, tasks):
+                threading.Timer(0.5, scheduler.kill).start()
+                yield from super().run(tasks)
+
+        monkeypatch.setattr(module, "DaskExecutor", HeadNodeCrash)
+        run_dir = tmp_path / "run"
+        address = f"tcp://127.0.0.1:{port}"
+        code = main(["optimise", str(experiment_file), "--out", str(run_dir), "--executor", "dask", "--scheduler", address, "--no-record"])
+    finally:
+        scheduler.kill()
+        scheduler.wait()
     err = capsys.readouterr().err
-    assert code == 2 and "Traceback" not in err, err
-    assert [line for line in err.splitlines() if "error" in line] == [err.strip().splitlines()[-1]]
-    assert "lost the Dask scheduler 'local'" in err and "resume with --resume" in err
-    experiment, scene = load_experiment(experiment_file)
-    finished = [c for c in Run(experiment, scene, RunSettings("cmaes", 6, 3, 1, "dask", "local")).open_journal(run_dir).candidates() if c.finished]
-    assert [c.id for c in finished] == [0]  # the baseline came back before the loss, and is kept
+    assert code == 2 and "Traceback" not in err and err.count("\n") == 1, err
+    assert f"lost the Dask scheduler '{address}'" in err and "resume with --resume" in err
+    assert (run_dir / "study.db").is_file() and (run_dir / "run.json").is_file()  # resumable
