@@ -79,38 +79,46 @@ def load_mesh_body(path: Path, scale: float, file, key: str) -> MeshBody:
     stat = path.stat()
     if stat.st_size == 0:
         raise SceneError(file, key, "mesh file is empty (0 bytes)", "re-export it with geometry")
-    return _load_cached(str(path), float(scale), stat.st_mtime_ns, stat.st_size, str(file), key)
+    try:
+        return _load_cached(str(path), float(scale), stat.st_mtime_ns, stat.st_size)
+    except _Unusable as unusable:
+        raise SceneError(file, key, *unusable.args) from None
+
+
+class _Unusable(Exception):
+    """(problem, fix) of a mesh file, before it is known which scene key named the file."""
 
 
 @lru_cache(maxsize=64)
-def _load_cached(path: str, scale: float, _mtime_ns: int, _size: int, file: str, key: str):
+def _load_cached(path: str, scale: float, _mtime_ns: int, _size: int) -> MeshBody:
+    """Read and validate once per file version and scale, whoever asks (the key names no caller)."""
     import trimesh
 
     try:
         mesh = trimesh.load_mesh(path, process=False)  # processing would drop NaN vertices silently
     except OSError as exc:
-        raise SceneError(file, key, f"mesh cannot be read ({exc.strerror})", "check its permissions") from None
+        raise _Unusable(f"mesh cannot be read ({exc.strerror})", "check its permissions") from None
     except Exception as exc:  # trimesh raises many kinds; all mean "unreadable"
         first_line = (str(exc).splitlines() or [type(exc).__name__])[0][:160]
-        raise SceneError(file, key, f"mesh cannot be read: {first_line}", "re-export it") from None
+        raise _Unusable(f"mesh cannot be read: {first_line}", "re-export it") from None
     if isinstance(mesh, trimesh.Scene):
         mesh = mesh.to_geometry() if mesh.geometry else trimesh.Trimesh()
     if len(mesh.faces) == 0:
         kind = Path(path).suffix.upper().lstrip(".")
-        raise SceneError(file, key, f"no triangles could be read: not a valid {kind} file (corrupt, or another format)", "re-export it")
+        raise _Unusable(f"no triangles could be read: not a valid {kind} file (corrupt, or another format)", "re-export it")
     if not np.isfinite(mesh.vertices).all():
-        raise SceneError(file, key, "mesh has NaN or infinite vertices", "repair it")
+        raise _Unusable("mesh has NaN or infinite vertices", "repair it")
     mesh.process()  # merge duplicate vertices so that edges are shared
     mesh.apply_scale(scale)
     extent = float(np.ptp(mesh.vertices, axis=0).max())
     if extent < MIN_EXTENT:
-        raise SceneError(file, key, f"mesh is {extent:.3g} m across at scale {scale:g}, smaller than {MIN_EXTENT * 1000:g} mm",
+        raise _Unusable(f"mesh is {extent:.3g} m across at scale {scale:g}, smaller than {MIN_EXTENT * 1000:g} mm",
                          "check its scale (0.001 for a CAD export in millimetres)")
     if (mesh.area_faces < MIN_FACE_AREA).any():
         count = int((mesh.area_faces < MIN_FACE_AREA).sum())
-        raise SceneError(file, key, f"mesh has {count} zero-area faces", "repair it (e.g. merge vertices)")
+        raise _Unusable(f"mesh has {count} zero-area faces", "repair it (e.g. merge vertices)")
     if not mesh.is_watertight:
-        raise SceneError(file, key, "mesh is not watertight (closed)", "close its holes")
+        raise _Unusable("mesh is not watertight (closed)", "close its holes")
     if mesh.volume <= 0:
         mesh.invert()  # inside-out winding: the shape is right, the normals point in
     mesh.vertices.flags.writeable = False

@@ -318,3 +318,18 @@ def test_a_csv_field_over_the_csv_limit_is_refused(tmp_path, capsys):
 ])
 def test_bench_limits(tmp_path, capsys, extra, expected):
     _refused(["bench", "--quick", *extra], capsys, expected, tmp_path)
+
+
+def test_a_mesh_is_read_once_whoever_asks(tmp_path, monkeypatch):
+    import trimesh
+
+    from layout_opt.experiment import load_experiment
+
+    reads = []
+    original = trimesh.load_mesh
+    monkeypatch.setattr(trimesh, "load_mesh", lambda *args, **kwargs: reads.append(args[0]) or original(*args, **kwargs))
+    experiment = write_experiment(tmp_path)
+    scene = load_scene(tmp_path / "scene.yaml")
+    scene.obstacle("block").world_mesh()
+    load_experiment(experiment)
+    assert len(reads) == 1
