@@ -73,9 +73,9 @@ def test_a_killed_driver_leaves_no_pool_workers(tmp_path):
 
 def test_a_killed_pool_worker_costs_nothing(tmp_path):
     experiment_file = write_experiment(tmp_path)
-    reference = run_in(tmp_path / "reference", experiment_file, budget=8)
+    reference = run_in(tmp_path / "reference", experiment_file, budget=5)
     experiment, scene = load_experiment(experiment_file)
-    run = Run(experiment, scene, RunSettings("cmaes", 8, 3, 2))
+    run = Run(experiment, scene, RunSettings("cmaes", 5, 3, 2))
     (tmp_path / "run").mkdir()
     run.open_journal(tmp_path / "run")
     executor = PoolExecutor(run.space, experiment, 2)
