@@ -34,7 +34,7 @@ import optuna
 
 from mss.conditions import map_sets, reported, volume_labels
 from mss.evaluate import Evaluator, check_points, evaluate
-from mss.files import staged_folder, write_atomic, write_text_atomic
+from mss.files import check_creatable, staged_folder, write_atomic, write_text_atomic
 from mss.lab_files import lab_urdf, planning_scene_text
 from mss.maps import map_meshes
 from mss.safe_maps import safe_maps
@@ -151,6 +151,7 @@ def check_out_folder(out: Path) -> list[str]:
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out: '{out}' exists and is not a folder; choose another path")
+    check_creatable(out)
     if not out.is_dir() or not any(out.iterdir()):
         return []
     manifest = out / MANIFEST

@@ -1,5 +1,6 @@
 """Atomic file output: a reader, or a run killed mid-write, never sees half a file or half a folder."""
 
+import errno
 import os
 import shutil
 from contextlib import contextmanager
@@ -19,6 +20,19 @@ def write_atomic(path, content: bytes) -> None:
 
 def write_text_atomic(path, text: str) -> None:
     write_atomic(path, text.encode("utf-8"))
+
+
+def check_creatable(path) -> None:
+    """Refuse, before any work, a folder that cannot be made or written: its nearest existing
+    ancestor must be a writable folder (`OSError` naming that ancestor)."""
+    path = Path(path)
+    ancestor = path
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if ancestor != path and not ancestor.is_dir():
+        raise NotADirectoryError(errno.ENOTDIR, f"a file, so '{path}' cannot be made under it", str(ancestor))
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise PermissionError(errno.EACCES, "folder is not writable", str(ancestor))
 
 
 @contextmanager

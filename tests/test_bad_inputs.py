@@ -18,7 +18,7 @@ from tests.layout_opt.conftest import write_experiment
 
 
 def _evaluate(tmp_path, scene, capsys, *extra):
-    code = main(["evaluate", str(scene), "--out", str(tmp_path / "out"), *extra])
+    code = main(["evaluate", str(scene), "--out", str(tmp_path / "out"), "--maps", "grid", *extra])  # no map is checked here
     captured = capsys.readouterr()
     return code, captured.err
 
@@ -261,7 +261,7 @@ def test_out_under_a_file_is_refused_for_every_command(tmp_path, capsys):
     under = tmp_path / "file" / "sub"
     for argv in (["evaluate", scene, "--out", under], ["urdf", scene, "-o", under / "mss.urdf"],
                  ["optimise", write_experiment(tmp_path), "--out", under]):
-        _refused(argv, capsys, "file", tmp_path)
+        _refused(argv, capsys, "file", tmp_path)  # refused before any evaluation
 
 
 def test_a_full_disk_while_evaluating_leaves_the_old_outputs_whole(tmp_path, capsys, monkeypatch):
@@ -277,8 +277,8 @@ def test_a_full_disk_while_evaluating_leaves_the_old_outputs_whole(tmp_path, cap
     data = scene_dict()
     data["obstacles"][1]["pose"]["xyz"] = [2.0, 4.0, 0.45]  # new maps, had they been written
     scene.write_text(yaml.safe_dump(data, sort_keys=False))
-    _refused(["evaluate", scene, "--out", tmp_path / "out"], capsys, "No space left on device", tmp_path)
-    _refused(["evaluate", scene, "--out", tmp_path / "new" / "out"], capsys, "No space left on device", tmp_path, out=tmp_path / "new")
+    _refused(["evaluate", scene, "--out", tmp_path / "out", "--maps", "grid"], capsys, "No space left on device", tmp_path)
+    _refused(["evaluate", scene, "--out", tmp_path / "new" / "out", "--maps", "grid"], capsys, "No space left on device", tmp_path, out=tmp_path / "new")
 
 
 @pytest.mark.parametrize("extra, expected", [

@@ -7,7 +7,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from mss.files import staged_folder
+from mss.files import check_creatable, staged_folder
 from mss.grid import DEFAULT_MAX_POINTS, check_grid_size
 
 from ..errors import UsageError
@@ -55,6 +55,7 @@ def run(args, console: Console) -> Outcome:
         raise UsageError("--inflate and --collision-map apply to grid maps only; add --maps grid (safe maps contain the exact collision map)")
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out: '{args.out}' exists and is not a folder; choose another path")
+    check_creatable(args.out)
     from mss.evaluate import evaluate  # the evaluator stack, once the input is known to be good
 
     from ..outputs import summary, write_evaluation

@@ -177,7 +177,7 @@ def test_a_damaged_journal_page_is_refused_in_one_line(short_run, tmp_path, caps
 def test_a_failing_export_leaves_the_previous_bundle_whole(short_run, tmp_path, capsys, monkeypatch):
     experiment, run_dir = short_run
     bundle = tmp_path / "bundle"
-    assert main(["export", str(run_dir), "--out", str(bundle), "--candidate", "0"]) == 0
+    assert main(["export", str(run_dir), "--out", str(bundle), "--candidate", "0", "--maps", "grid"]) == 0
     (tmp_path / "file").write_text("x")
     capsys.readouterr()
     import layout_opt.export
@@ -188,9 +188,9 @@ def test_a_failing_export_leaves_the_previous_bundle_whole(short_run, tmp_path, 
     monkeypatch.setattr(layout_opt.export, "floorplan_png", full)
     for out in (bundle, tmp_path / "new" / "bundle", tmp_path / "file" / "bundle"):
         before = folder_digest(tmp_path)
-        assert main(["export", str(run_dir), "--out", str(out)]) == 2
+        assert main(["export", str(run_dir), "--out", str(out), "--maps", "grid"]) == 2
         err = capsys.readouterr().err
-        assert err.count("\n") == 1 and "Traceback" not in err and ("No space left" in err or "Not a directory" in err), err
+        assert err.count("\n") == 1 and "Traceback" not in err and ("No space left" in err or "cannot be made under it" in err), err
         assert folder_digest(tmp_path) == before
 
 
