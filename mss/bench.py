@@ -101,13 +101,31 @@ def paper_grid(scene_path: Path, quick: bool, repeats: int, out) -> dict:
     ratio_maps = (reference_seconds + meshing) / (warm + meshing)
     out(f"  ratio reference/fast: {ratio:,.0f}x warm (target 1000x), {ratio_cold:,.0f}x cold; "
         f"with the STL maps on both sides {ratio_maps:,.0f}x (target 300x)")
+    safe = safe_map_time(scene, reference_seconds, out)
     agreement = _agreement(scene, fast, reference, subset, out)
     return {
+        "safe_maps": safe,
         "points": n, "fast_cold_s": cold, "fast_warm_s": warm, "fast_warm_median_s": warm_median,
         "meshing_s": meshing, "reference_s": reference_seconds, "reference_extrapolated": len(subset) < n,
         "ratio": ratio, "ratio_cold": ratio_cold, "ratio_with_maps": ratio_maps, "stages_ms": {k: v * 1e3 for k, v in fast_stages.items()},
         **agreement,
     }
+
+
+def safe_map_time(scene, reference_seconds: float, out) -> dict:
+    """The safe maps (`mss.safe_maps`, what evaluate writes by default) once, cold, as a share of
+    the reference measured in this run."""
+    from .safe_maps import safe_maps
+
+    safe, seconds, _ = timed(lambda: safe_maps(scene))
+    share = seconds / reference_seconds
+    out(f"  safe maps      {seconds:8.2f} s    {share:.2f} of the reference's time (target <= 0.10); stages: "
+        + ", ".join(f"{k} {v:.2f}" for k, v in safe.timings.items()) + " s")
+    out("  safe maps: over-reach " + ", ".join(f"{k} {v:.4f} m" for k, v in safe.over_reach.items())
+        + "; volumes " + ", ".join(f"{k} {v:.3f} m^3" for k, v in safe.volumes.items())
+        + f"; peak memory of this process {peak_rss_mb():,.0f} MB")
+    return {"seconds": seconds, "share_of_reference": share, "timings_s": dict(safe.timings),
+            "over_reach_m": dict(safe.over_reach), "volume_m3": safe.volumes}
 
 
 def _triangles(scene) -> int:
