@@ -7,7 +7,8 @@ faster per evaluation, so that every method gets five seeds on a shared 2-core m
 - crate (2 axes): a 1 x 1 x 2.4 m crate moves in x and y, a cabinet holds the corner at the
   origin; 0.3 m clearance. The optimum lies against the clearance to the equipment rack, near
   the corner (4.2, 0.5) of the bounds. Known optimum: an exhaustive grid (`exhaustive`).
-- rails (8 axes): the four pulleys slide in x and y (+-0.5 m), no obstacles: force only.
+- rails (8 axes): the four pulleys slide in x and y (+-0.6 m about the bundled lab's positions;
+  the baseline has them 0.4 m inwards in both), no obstacles: force only.
 - lab (11 axes): the mockup satellite, the fixture table and a 0.8 x 0.8 x 1.8 m crate move in x, y and yaw, the
   pulleys p1 and p3 slide along rails in x; floor, 0.2 m clearance, a grasp point on the
   satellite kept feasible.
@@ -53,8 +54,11 @@ def _crate() -> tuple[dict, dict]:
 def _rails() -> tuple[dict, dict]:
     scene = _lab()
     scene["obstacles"] = []
-    pulleys = {p["name"]: p["position"] for p in scene["mss"]["pulleys"]}
-    search = {name: {"x": [x - 0.5, x + 0.5], "y": [y - 0.5, y + 0.5]} for name, (x, y, _) in pulleys.items()}
+    search = {}
+    for pulley in scene["mss"]["pulleys"]:
+        x, y, z = pulley["position"]
+        search[pulley["name"]] = {"x": [x - 0.6, x + 0.6], "y": [y - 0.6, y + 0.6]}
+        pulley["position"] = [x + (0.4 if x < 2.75 else -0.4), y + (0.4 if y < 2.5 else -0.4), z]  # the lab as found: pulleys pulled in
     return scene, {"search": {"pulleys": search}}
 
 

@@ -34,9 +34,13 @@ LONG = {"lab": 2000}
 BUDGET_FREE = ("cmaes", "refine")  # proposals independent of the budget
 
 
+METHODS = {"crate": ["auto", "cmaes", "exhaustive"], "rails": ["auto", "cmaes", "refine"], "lab": ["auto", "cmaes"]}
+REFINE_BUDGET = 150  # refine stalls long before: its curve is flat from there
+
+
 def methods(problem: str) -> list[str]:
-    with_pulleys = problem != "crate"
-    return ["auto", "cmaes", "exhaustive"] + (["refine"] if with_pulleys else [])
+    """exhaustive where its grid means something (2 axes); refine where pulleys alone move."""
+    return METHODS[problem]
 
 
 def run(task: tuple) -> dict:
@@ -64,7 +68,7 @@ def run(task: tuple) -> dict:
 def tasks_for(problem: str, seeds: int, folder: Path, long: bool) -> list[tuple]:
     tasks = []
     for method in methods(problem):
-        budgets = [max(BUDGETS)] if method in BUDGET_FREE else list(BUDGETS)
+        budgets = [REFINE_BUDGET if method == "refine" else max(BUDGETS)] if method in BUDGET_FREE else list(BUDGETS)
         if long and method == "auto" and problem in LONG:
             budgets.append(LONG[problem])
         for budget in budgets:
@@ -122,15 +126,20 @@ def main() -> None:
     parser.add_argument("--no-long", action="store_true", help="skip auto at 2,000 evaluations on lab")
     parser.add_argument("--establish", action="store_true", help="run the long searches for the known optima instead")
     parser.add_argument("--budget", type=int, default=4000, help="with --establish: evaluations per long run")
+    parser.add_argument("--results", type=Path, help="print the tables of an earlier run's results.json instead of running")
     parser.add_argument("--out", type=Path, default=Path(tempfile.mkdtemp(prefix="compare-", dir="/dev/shm" if Path("/dev/shm").is_dir() else None)))
     args = parser.parse_args()
     if args.establish:
         return establish(args.problems, args.budget, 3, args.out, args.jobs)
     known = json.loads(KNOWN.read_text())
-    tasks = [t for p in args.problems for t in tasks_for(p, args.seeds, args.out, not args.no_long)]
-    with ProcessPoolExecutor(args.jobs) as pool:
-        results = list(pool.map(run, tasks))
-    (args.out / "results.json").write_text(json.dumps(results))
+    if args.results is not None:
+        results = json.loads(args.results.read_text())
+    else:
+        tasks = [t for p in args.problems for t in tasks_for(p, args.seeds, args.out, not args.no_long)]
+        with ProcessPoolExecutor(args.jobs) as pool:
+            results = list(pool.map(run, tasks))
+        (args.out / "results.json").write_text(json.dumps(results))
+        print(f"results: {args.out / 'results.json'}")
     for problem in args.problems:
         mine = [r for r in results if r["problem"] == problem]
         best = max(r["curve"][-1] for r in mine)

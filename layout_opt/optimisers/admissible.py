@@ -36,10 +36,16 @@ def bisect_towards(values: np.ndarray, anchor: np.ndarray, violation: Callable) 
     return anchor + low * (values - anchor) if low > 0 else None
 
 
-def redraw_obstacles(values: np.ndarray, optimiser, rng: np.random.Generator) -> np.ndarray | None:
-    """`values` with the axes of breaking obstacles drawn again (uniformly) until admissible, or None."""
+def obstacle_axes(space, name: str) -> list[int]:
+    """Indices of the design axes that move obstacle `name`."""
+    return [k for k, a in enumerate(space.axes) if a.group == "obstacles" and a.target == name]
+
+
+def redraw_obstacles(values: np.ndarray, optimiser, rng: np.random.Generator, names=None) -> np.ndarray | None:
+    """`values` with the axes of breaking obstacles (among `names`, default all movable ones)
+    drawn again (uniformly) until admissible, or None."""
     space = optimiser.space
-    blocks = {name: [k for k, a in enumerate(space.axes) if a.group == "obstacles" and a.target == name] for name in space.movable_obstacles}
+    blocks = {name: obstacle_axes(space, name) for name in (names or space.movable_obstacles)}
     values = np.array(values, float)
     for _ in range(REDRAWS):
         layout = space.layout(values)
@@ -51,10 +57,10 @@ def redraw_obstacles(values: np.ndarray, optimiser, rng: np.random.Generator) ->
     return None
 
 
-def admissible_proposals(draw: Callable, count: int, optimiser, anchors=(), rng: np.random.Generator | None = None) -> list:
+def admissible_proposals(draw: Callable, count: int, optimiser, anchors=(), rng: np.random.Generator | None = None, redraw=None) -> list:
     """`count` admissible vectors from `draw()` (fewer if the draws run out), each broken draw
     followed by its repair: towards the first admissible of `anchors`, else (given `rng`) by
-    drawing breaking obstacles again. Raises `NoAdmissibleLayout` when not one draw of the
+    drawing breaking obstacles (among `redraw`, default all) again. Raises `NoAdmissibleLayout` when not one draw of the
     generation could be made admissible.
     """
     violation = optimiser.violation
@@ -71,7 +77,7 @@ def admissible_proposals(draw: Callable, count: int, optimiser, anchors=(), rng:
         if anchor is not None:
             repaired = bisect_towards(values, anchor, violation)
         else:
-            repaired = redraw_obstacles(values, optimiser, rng) if rng is not None else None
+            repaired = redraw_obstacles(values, optimiser, rng, redraw) if rng is not None else None
         if repaired is not None:
             proposals.append(repaired)
             accepted += 1

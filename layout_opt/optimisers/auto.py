@@ -3,11 +3,14 @@
 The budget is spent in three stages, chosen by the number of evaluations done before a
 generation (so every generation's stage follows from the journal):
 
-1. sample: a scrambled Sobol sequence (`scipy.stats.qmc`) over the design space, inadmissible
+1. sample (when obstacles move): a scrambled Sobol sequence (`scipy.stats.qmc`) over the design space, inadmissible
    points skipped: a space-filling start that sees every basin of a multimodal layout problem.
-2. search: CMA-ES episodes (`restarts`) from the best sampled layout, restarting with a doubled
+2. blocks (two movable obstacles or more): the best layout with one obstacle at a time moved
+   anywhere (Sobol points over its axes): the step from a good layout to the best is often one
+   whole obstacle moved across the room, which small steps do not take.
+3. search: CMA-ES episodes (`restarts`) from the best sampled layout, restarting with a doubled
    population from the best layout far from earlier episodes' (IPOP-CMA-ES) when one stalls.
-3. polish: with pulley axes, IPOPT on the tension surrogate (`refine`) from each new best
+4. polish: with pulley axes, IPOPT on the tension surrogate (`refine`) from each new best
    layout; otherwise, and in between, a small-step CMA-ES around the best (a constrained local
    search: broken proposals are repaired towards the best, onto the active constraint).
 
@@ -22,13 +25,15 @@ from typing import NamedTuple
 import numpy as np
 from scipy.stats import qmc
 
-from .admissible import admissible_proposals
+from .admissible import admissible_proposals, obstacle_axes
 from .base import Optimiser, Told, best_told
 from .refine import Refine
 from .restarts import Episodes, default_population, propose_episodes
 
 SAMPLE_SHARE = 0.2  # of the budget, for the space-filling start ...
 SAMPLE_PER_AXIS = 20  # ... but at most this many points per axis
+BLOCK_SHARE = 0.3  # of the budget, for moving one obstacle at a time anywhere (two or more obstacles)
+BLOCK_DRAWS = 6  # placements of the moved obstacle per block generation
 POLISH_SHARE = 0.15  # of the budget, for the local polish at the end
 SEARCH_SIGMA = 0.25  # unit-cube step size of the global CMA-ES episodes
 POLISH_SIGMA = 0.04  # and of the local one
@@ -38,12 +43,22 @@ class Plan(NamedTuple):
     """Evaluations of the stages (the baseline is evaluation 0; search has the rest)."""
 
     sample: int
+    blocks: int
     polish: int
 
     @classmethod
-    def for_budget(cls, dimensions: int, budget: int) -> "Plan":
-        sample = min(max(2 * dimensions, round(SAMPLE_SHARE * budget)), SAMPLE_PER_AXIS * dimensions)
-        return cls(sample, round(POLISH_SHARE * budget))
+    def for_space(cls, space, budget: int) -> "Plan":
+        """No sample without obstacles (pulleys alone: one smooth basin, CMA-ES from the
+        baseline); block moves with two movable obstacles or more."""
+        dimensions, obstacles = len(space.axes), len(moving_obstacles(space))
+        sample = min(max(2 * dimensions, round(SAMPLE_SHARE * budget)), SAMPLE_PER_AXIS * dimensions) if obstacles else 0
+        blocks = round(BLOCK_SHARE * budget) if obstacles >= 2 else 0
+        return cls(sample, blocks, round(POLISH_SHARE * budget))
+
+
+def moving_obstacles(space) -> list[str]:
+    """The movable obstacles that have design axes, in scene order."""
+    return [name for name in space.movable_obstacles if obstacle_axes(space, name)]
 
 
 class Auto(Optimiser):
@@ -54,7 +69,8 @@ class Auto(Optimiser):
         super().__init__(space, seed, budget, constraints)
         dimensions = len(space.axes)
         self.generation_size = default_population(dimensions)
-        self.plan = Plan.for_budget(dimensions, budget)
+        self.plan = Plan.for_space(space, budget)
+        self.obstacles = moving_obstacles(space)
         self.search = Episodes(SEARCH_SIGMA, self.generation_size)
         self.local = Episodes(POLISH_SIGMA, self.generation_size, growth=1, distinct=0.0)
         has_pulleys = any(axis.group == "pulleys" for axis in space.axes)
@@ -63,6 +79,8 @@ class Auto(Optimiser):
     def _stage(self, evaluated_before: int) -> str:
         if evaluated_before <= self.plan.sample:
             return "sample"
+        if evaluated_before <= self.plan.sample + self.plan.blocks:
+            return "blocks"
         return "polish" if evaluated_before >= self.budget - self.plan.polish else "search"
 
     def propose(self, generation: int, history: list[Told]) -> list[np.ndarray]:
@@ -77,6 +95,8 @@ class Auto(Optimiser):
         own = {g: members[g] for g in range(1, generation) if stages[g] == stage}
         if stage == "sample":
             return self._sample(own, evaluated)
+        if stage == "blocks":
+            return self._blocks(generation, len(own), history)
         if stage == "search":
             return propose_episodes(self, self.search, generation, own, history)
         return self._polish(generation, own, history)
@@ -91,6 +111,24 @@ class Auto(Optimiser):
             draw = lambda: self.space.from_unit(sobol.random(1)[0])  # noqa: E731
             rng = np.random.default_rng([self.seed, drawn])  # for the repairs
             return admissible_proposals(draw, self.plan.sample + 1 - evaluated_before, self, rng=rng)
+
+    def _blocks(self, generation: int, index: int, history: list[Told]) -> list[np.ndarray]:
+        """The best layout with one obstacle (in turn) placed anywhere: Sobol points over its axes."""
+        name = self.obstacles[index % len(self.obstacles)]
+        axes = obstacle_axes(self.space, name)
+        best = best_told(history)
+        start = np.clip(best.values, self.space.low, self.space.high)
+        sobol = qmc.Sobol(len(axes), scramble=True, seed=np.random.default_rng([self.seed, generation]))
+        rng = np.random.default_rng([self.seed, generation, 1])  # for the repairs
+
+        def draw():
+            values = start.copy()
+            values[axes] = self.space.low[axes] + sobol.random(1)[0] * (self.space.high[axes] - self.space.low[axes])
+            return np.clip(values, self.space.low, self.space.high)
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            return admissible_proposals(draw, BLOCK_DRAWS, self, rng=rng, redraw=[name])
 
     def _polish(self, generation: int, own: dict, history: list[Told]) -> list[np.ndarray]:
         """Refine from each new best layout (pulley axes); a local CMA-ES otherwise."""

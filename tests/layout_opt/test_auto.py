@@ -43,7 +43,7 @@ def test_every_evaluated_layout_is_admissible_and_the_budget_counts_evaluations(
             assert candidate.status == f"rejected:{broken.constraint}" and not candidate.volumes
     assert any(not c.evaluated for c in candidates), "the test should see rejections: tighten the constraints"
     # Every generation but the last evaluates a full set: the rejected draws were replaced.
-    plan = Plan.for_budget(len(space.axes), 14)
+    plan = Plan.for_space(space, 14)
     generations = sorted({c.generation for c in candidates})
     assert sum(c.evaluated for c in candidates if c.generation == 1) == plan.sample
     for generation in generations[2:-1]:
