@@ -23,8 +23,10 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import benchmark_problems
-from layout_opt.design_space import DesignSpace
+import optuna
+
 from layout_opt.experiment import load_experiment
+from layout_opt.journal import STUDY_NAME
 from layout_opt.run import RunSettings, run_to_end
 
 HERE = Path(__file__).resolve().parent
@@ -49,20 +51,35 @@ def run(task: tuple) -> dict:
     folder = Path(folder) / f"{problem}-{method}-{budget}-{seed}"
     experiment, scene = load_experiment(benchmark_problems.write(problem, folder / "problem"))
     start = time.perf_counter()
-    candidates = run_to_end(experiment, scene, folder / "run", RunSettings(method, budget, seed, 1))
-    best, curve = 0.0, []
-    for candidate in candidates:
-        if candidate.evaluated:
-            if candidate.status == "ok":
-                best = max(best, candidate.volumes["feasible_m3"])
-            curve.append(best)
-    winner = max((c for c in candidates if c.status == "ok"), key=lambda c: c.volumes["feasible_m3"])
-    return {
-        "problem": problem, "method": method, "budget": budget, "seed": seed, "curve": curve,
-        "rejected": sum(c.status.startswith("rejected") for c in candidates),
-        "best_values": dict(zip(DesignSpace.from_experiment(experiment, scene).names, winner.values)),
-        "seconds": time.perf_counter() - start,
-    }
+    run_to_end(experiment, scene, folder / "run", RunSettings(method, budget, seed, 1))
+    return summarise(folder, problem, method, budget, seed) | {"seconds": time.perf_counter() - start}
+
+
+def summarise(folder: Path, problem: str, method: str, budget: int, seed: int) -> dict:
+    """The best-so-far curve over the evaluations of the run journaled in `folder`/run."""
+    study = optuna.load_study(study_name=STUDY_NAME, storage=f"sqlite:///{folder / 'run' / 'study.db'}")
+    best, curve, rejected, winner = 0.0, [], 0, None
+    for trial in sorted(study.get_trials(deepcopy=False), key=lambda t: t.number):
+        status = trial.user_attrs.get("status", "pending") if trial.state.is_finished() else "pending"
+        if status.startswith("rejected") or status == "pending":
+            rejected += status != "pending"
+            continue
+        if status == "ok" and trial.user_attrs["feasible_m3"] > best:
+            best, winner = trial.user_attrs["feasible_m3"], trial.params
+        curve.append(best)
+    return {"problem": problem, "method": method, "budget": budget, "seed": seed, "curve": curve, "rejected": rejected, "best_values": winner}
+
+
+def collect(folder: Path) -> list[dict]:
+    """Summaries of every finished run under `folder` (named problem-method-budget-seed)."""
+    results = []
+    for run_dir in sorted(Path(folder).glob("*-*-*-*")):
+        problem, method, budget, seed = run_dir.name.split("-")
+        if (run_dir / "run" / "study.db").is_file():
+            summary = summarise(run_dir, problem, method, int(budget), int(seed))
+            if len(summary["curve"]) >= int(budget):
+                results.append(summary)
+    return results
 
 
 def tasks_for(problem: str, seeds: int, folder: Path, long: bool) -> list[tuple]:
@@ -126,14 +143,14 @@ def main() -> None:
     parser.add_argument("--no-long", action="store_true", help="skip auto at 2,000 evaluations on lab")
     parser.add_argument("--establish", action="store_true", help="run the long searches for the known optima instead")
     parser.add_argument("--budget", type=int, default=4000, help="with --establish: evaluations per long run")
-    parser.add_argument("--results", type=Path, help="print the tables of an earlier run's results.json instead of running")
+    parser.add_argument("--collect", type=Path, metavar="OUT", help="print the tables of the finished runs in an earlier --out instead of running")
     parser.add_argument("--out", type=Path, default=Path(tempfile.mkdtemp(prefix="compare-", dir="/dev/shm" if Path("/dev/shm").is_dir() else None)))
     args = parser.parse_args()
     if args.establish:
         return establish(args.problems, args.budget, 3, args.out, args.jobs)
     known = json.loads(KNOWN.read_text())
-    if args.results is not None:
-        results = json.loads(args.results.read_text())
+    if args.collect is not None:
+        results = collect(args.collect)
     else:
         tasks = [t for p in args.problems for t in tasks_for(p, args.seeds, args.out, not args.no_long)]
         with ProcessPoolExecutor(args.jobs) as pool:
@@ -142,6 +159,8 @@ def main() -> None:
         print(f"results: {args.out / 'results.json'}")
     for problem in args.problems:
         mine = [r for r in results if r["problem"] == problem]
+        if not mine:
+            continue
         best = max(r["curve"][-1] for r in mine)
         reference = max(known[problem]["feasible_m3"], best)
         note = f"; a run here found {best:.3f} m^3, above the known {known[problem]['feasible_m3']:.3f}" if best > known[problem]["feasible_m3"] else ""

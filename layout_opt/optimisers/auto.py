@@ -27,6 +27,7 @@ from scipy.stats import qmc
 
 from .admissible import admissible_proposals, obstacle_axes
 from .base import Optimiser, Told, best_told
+from .cma_es import INITIAL_SIGMA
 from .refine import Refine
 from .restarts import Episodes, default_population, propose_episodes
 
@@ -35,7 +36,7 @@ SAMPLE_PER_AXIS = 20  # ... but at most this many points per axis
 BLOCK_SHARE = 0.3  # of the budget, for moving one obstacle at a time anywhere (two or more obstacles)
 BLOCK_DRAWS = 6  # placements of the moved obstacle per block generation
 POLISH_SHARE = 0.15  # of the budget, for the local polish at the end
-SEARCH_SIGMA = 0.25  # unit-cube step size of the global CMA-ES episodes
+SEARCH_SIGMA = 0.25  # unit-cube step size of the global CMA-ES episodes when obstacles move
 POLISH_SIGMA = 0.04  # and of the local one
 
 
@@ -71,7 +72,9 @@ class Auto(Optimiser):
         self.generation_size = default_population(dimensions)
         self.plan = Plan.for_space(space, budget)
         self.obstacles = moving_obstacles(space)
-        self.search = Episodes(SEARCH_SIGMA, self.generation_size)
+        # Pulleys alone: the search is plain cmaes's (its step size, from the baseline) until
+        # a restart or the polish, so auto ends at least where cmaes stood at the polish.
+        self.search = Episodes(SEARCH_SIGMA if self.obstacles else INITIAL_SIGMA, self.generation_size)
         self.local = Episodes(POLISH_SIGMA, self.generation_size, growth=1, distinct=0.0)
         has_pulleys = any(axis.group == "pulleys" for axis in space.axes)
         self.refine = Refine(space, seed, budget) if has_pulleys else None
