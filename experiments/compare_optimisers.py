@@ -77,7 +77,7 @@ def collect(folder: Path) -> list[dict]:
         problem, method, budget, seed = run_dir.name.split("-")
         if (run_dir / "run" / "study.db").is_file():
             summary = summarise(run_dir, problem, method, int(budget), int(seed))
-            if len(summary["curve"]) >= int(budget):
+            if len(summary["curve"]) >= int(budget) or method == "exhaustive":  # a grid may hold fewer admissible points
                 results.append(summary)
     return results
 

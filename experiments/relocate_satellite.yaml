@@ -10,4 +10,4 @@ constraints:
   required_feasible:
     - {obstacle: mockup_satellite, offset: [-0.8, 0.0, 2.2]}
 objective: {kind: feasible_volume}
-optimiser: {method: cmaes, budget: 150, seed: 0, workers: 2}
+optimiser: {method: auto, budget: 150, seed: 0, workers: 2}
