@@ -75,11 +75,6 @@ class Claims:
             )
             return taken.rowcount == 1
 
-    def clear(self) -> None:
-        """Drop every claim of the study (only when no other driver can be working in it)."""
-        with self.engine.begin() as db:
-            db.execute(self.table.delete().where(self.table.c.study == self.study))
-
     def release(self, item: str) -> None:
         t = self.table
         with self.engine.begin() as db:
@@ -106,3 +101,16 @@ class Claims:
         with self.engine.begin() as db:
             db.execute(t.delete().where(t.c.owner == self.owner))
         self.engine.dispose()
+
+
+class SoleDriver:
+    """The claims of a driver that shares its journal with no other: it holds every item."""
+
+    def claim(self, item: str) -> bool:
+        return True
+
+    def release(self, item: str) -> None:
+        pass
+
+    def close(self) -> None:
+        pass

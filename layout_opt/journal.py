@@ -1,14 +1,16 @@
 """The run journal: an Optuna study in RUN_DIR/study.db, one trial per candidate.
 
-Candidate id = trial number. A generation's proposals are written first, one atomic trial each
+Candidate id = trial number. A generation's proposals are written first, in one transaction
 (WAITING, with their design vector; rejected ones straight away as FAIL with their status); an
-evaluated candidate is then completed (its attributes, then its state, so a kill in between
-leaves it WAITING and it is simply re-run). Replaying the study gives every finished candidate,
+evaluated candidate is then completed in one transaction (its attributes, value and state, so a
+kill leaves it either WAITING, and it is simply re-run, or complete). Replaying the study gives every finished candidate,
 and the proposals still owed an evaluation, so a run killed at any moment resumes losing nothing.
 """
 
 import time
 import warnings
+from contextlib import contextmanager
+from datetime import datetime
 from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import quote
@@ -17,6 +19,7 @@ import optuna
 import sqlalchemy
 from optuna.distributions import FloatDistribution
 from optuna.exceptions import UpdateFinishedTrialError
+from optuna.storages._rdb import models  # the tables behind RDBStorage, for one transaction per write
 from optuna.trial import TrialState, create_trial
 
 from mss.conditions import volume_keys
@@ -43,6 +46,7 @@ class Candidate:
     duration_s: float | None = None
     relocation_m: float | None = None  # relocation effort against the baseline (`relocation`), known when proposed
     detail: str = ""  # why it is infeasible, in words (e.g. the required path's file and move)
+    view: object = field(default=None, repr=False, compare=False)  # `MapView` of its evaluation in this run (never journaled)
 
     @property
     def finished(self) -> bool:
@@ -184,18 +188,21 @@ class Journal:
             detail=attrs.get("detail", "") if finished else "",
         )
 
-    def _trial_count(self) -> int:
-        """Trials in the study, counted by the database (reading them all per proposal made a
-        generation with many rejected draws quadratic in the journal's length)."""
-        query = sqlalchemy.text("SELECT count(*) FROM trials WHERE study_id = :study")
-        with self.storage.engine.connect() as connection:
-            return int(connection.execute(query, {"study": self.study._study_id}).scalar())
+    def propose(self, candidates: list[Candidate]) -> None:
+        """Append a generation's proposals in one transaction (rejected ones finished at once);
+        refused unless the first id is the journal's next trial number."""
+        if not candidates:
+            return
+        storage, study_id = self.storage, self.study._study_id
+        with self._transaction() as session:
+            models.StudyModel.find_or_raise_by_id(study_id, session, for_update=True)  # trial numbers are counted under this lock
+            expected = session.query(sqlalchemy.func.count(models.TrialModel.trial_id)).filter(models.TrialModel.study_id == study_id).scalar()
+            if candidates[0].id != expected:
+                raise RunDirError(f"journal out of step: proposing candidate {candidates[0].id} but the journal has {expected}")
+            for candidate in candidates:
+                storage._get_prepared_new_trial(study_id, self._proposal_trial(candidate), session)
 
-    def propose(self, candidate: Candidate) -> None:
-        """Append a proposal (atomically: one trial); a rejected one is finished at once."""
-        expected = self._trial_count()
-        if candidate.id != expected:
-            raise RunDirError(f"journal out of step: proposing candidate {candidate.id} but the journal has {expected}")
+    def _proposal_trial(self, candidate: Candidate):
         values = [float(v) for v in candidate.values]
         params = dict(zip(self.axis_names, values))
         distributions = {name: FloatDistribution(v - 1.0, v + 1.0) for name, v in params.items()}
@@ -206,25 +213,53 @@ class Journal:
         if candidate.finished:
             attrs |= self._result_attrs(candidate)
             state = TrialState.FAIL
-        self.study.add_trial(create_trial(state=state, params=params, distributions=distributions, user_attrs=attrs))
+        return create_trial(state=state, params=params, distributions=distributions, user_attrs=attrs)
 
     def finish(self, candidate: Candidate) -> bool:
-        """Record an evaluated candidate: attributes first, the state last.
+        """Record an evaluated candidate in one transaction: its attributes, value and state.
 
         False (and nothing written) if another driver finished it first: each candidate is
-        journaled exactly once.
+        journaled exactly once (the state changes only from WAITING, checked by the UPDATE).
         """
-        trial_id = self.storage.get_trial_id_from_study_id_trial_number(self.study._study_id, candidate.id)
-        try:
-            if self.storage.get_trial(trial_id).state.is_finished():
+        storage, study_id = self.storage, self.study._study_id
+        with self._transaction() as session:
+            trial = session.query(models.TrialModel).filter_by(study_id=study_id, number=candidate.id).one()
+            if trial.state.is_finished():
                 return False
-            for key, value in self._result_attrs(candidate).items():
-                self.storage.set_trial_user_attr(trial_id, key, value)
-            value = candidate.volumes.get("feasible_m3", 0.0)
-            self.storage.set_trial_state_values(trial_id, TrialState.COMPLETE, [value])
-        except UpdateFinishedTrialError:
-            return False
+            try:
+                for key, value in self._result_attrs(candidate).items():
+                    storage._set_trial_attr_without_commit(session, models.TrialUserAttributeModel, trial.trial_id, key, value)
+                storage._set_trial_value_without_commit(session, trial, 0, candidate.volumes.get("feasible_m3", 0.0))
+            except UpdateFinishedTrialError:
+                session.rollback()
+                return False
+            session.flush()
+            table = models.TrialModel.__table__
+            done = session.execute(
+                table.update().where(table.c.trial_id == trial.trial_id, table.c.state == TrialState.WAITING)
+                .values(state=TrialState.COMPLETE, datetime_complete=datetime.now())
+            )
+            if done.rowcount != 1:
+                session.rollback()
+                return False
         return True
+
+    @contextmanager
+    def _transaction(self):
+        """One session of the study's storage, committed at the end (rolled back on an error).
+
+        Optuna's public calls commit once each (about 15 commits per candidate, a few ms each on
+        SQLite); its own session helpers do the same work inside one transaction here.
+        """
+        session = self.storage.scoped_session()
+        try:
+            yield session
+            session.commit()
+        except BaseException:
+            session.rollback()
+            raise
+        finally:
+            session.close()
 
     @staticmethod
     def _result_attrs(candidate: Candidate) -> dict:

@@ -18,7 +18,7 @@ from .constraints import first_violation
 from .design_space import DesignSpace
 from .executors import make_executor
 from .errors import RunDirError
-from .claims import Claims
+from .claims import Claims, SoleDriver
 from .journal import STUDY_NAME, Candidate, Journal, default_storage
 from .optimisers import Told, make_optimiser
 from .optimisers.base import Optimiser
@@ -92,7 +92,7 @@ class Run:
         """Journal what generation `generation` still lacks; return its candidates."""
         first_id = sum(1 for c in candidates if c.generation < generation)
         evaluated = sum(1 for c in candidates if c.generation < generation and c.evaluated)
-        members = []
+        members, new = [], []
         if evaluated >= self.settings.budget:
             return members
         for offset, values in enumerate(self._proposals(generation, candidates)):
@@ -111,9 +111,10 @@ class Run:
                     violation = first_violation(layout, self.space.movable_obstacles, self.experiment.constraints)
                     if violation is not None:
                         candidate.status, candidate.violation = f"rejected:{violation.constraint}", violation.amount
-                self.journal.propose(candidate)
+                new.append(candidate)
             members.append(candidate)
             evaluated += not candidate.status.startswith("rejected")
+        self.journal.propose(new)
         return members
 
     def execute(self, executor=None) -> list[Candidate]:
@@ -126,9 +127,8 @@ class Run:
         """
         if executor is None:
             executor = make_executor(self.space, self.experiment, self.settings.workers, self.settings.executor, self.settings.scheduler)
-        claims = Claims(self.journal.storage_url, STUDY_NAME)
-        if self.sole_driver:
-            claims.clear()  # a dead driver's claims (from another host too) need no wait for their heartbeat
+        # The sole driver (RUN_DIR/study.db under RUN_DIR's lock) needs no claims: a dead driver's are void
+        claims = SoleDriver() if self.sole_driver else Claims(self.journal.storage_url, STUDY_NAME)
         try:
             generation = 0
             while members := self._claimed_generation(generation, claims):
@@ -146,7 +146,7 @@ class Run:
                         candidate = mine[candidate_id]
                         candidate.status, candidate.violation = self._status(candidate, assessment)
                         candidate.volumes, candidate.duration_s = assessment.volumes, assessment.duration_s
-                        candidate.detail = assessment.detail
+                        candidate.detail, candidate.view = assessment.detail, assessment.view
                         if self.journal.finish(candidate):
                             best = best_candidate([c for c in (best, candidate) if c is not None])
                             self.on_finish(candidate, best)

@@ -141,13 +141,15 @@ def test_export_reads_the_journal_read_only(short_run, tmp_path, capsys):
     meta = optuna.load_study(study_name=STUDY_NAME, storage=url).user_attrs["meta"]
     journal = Journal(url, meta, read_only=True)  # what export opens: it cannot write, so a read-only RUN_DIR works
     with pytest.raises(Exception) as caught:
-        journal.propose(Candidate(len(journal.candidates()), 9, [3.0, 2.5]))
+        journal.propose([Candidate(len(journal.candidates()), 9, [3.0, 2.5])])
     assert "readonly" in str(caught.value.__cause__ or caught.value)
 
 
 def test_a_dead_drivers_claims_from_another_host_cost_no_wait(short_run, capsys, monkeypatch):
     experiment, run_dir = short_run
     with sqlite3.connect(run_dir / "study.db") as db:  # as left by a driver killed on another machine
+        db.execute("CREATE TABLE IF NOT EXISTS mss_layout_claims (study VARCHAR(256), item VARCHAR(64), owner VARCHAR(256) NOT NULL, "
+                   "beat FLOAT NOT NULL, PRIMARY KEY (study, item))")  # the sole driver of RUN_DIR/study.db takes no claims
         for item in ("generation:2", "generation:3", "candidate:3", "candidate:4"):
             db.execute("INSERT OR REPLACE INTO mss_layout_claims VALUES ('mss-layout', ?, 'elsewhere:4242:deadbeef', 1e12)", (item,))
     import layout_opt.run
