@@ -31,9 +31,8 @@ def obstacle_colour(index: int) -> tuple[int, int, int]:
     return OBSTACLE_COLOURS[index % len(OBSTACLE_COLOURS)]
 
 
-def nearest_in_mask(maps, mask: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+def nearest_in_mask(grid, mask: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     """Flat grid index (V,) of the grid point in `mask` nearest to each vertex of its map mesh."""
-    grid = maps.grid
     inside = np.asarray(mask, bool).reshape(grid.shape)
     indices = distance_transform_edt(~inside, sampling=grid.spacing, return_distances=False, return_indices=True)
     ijk = np.rint((np.asarray(vertices) - grid.box_min) / grid.spacing).astype(np.int64)
@@ -42,33 +41,27 @@ def nearest_in_mask(maps, mask: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     return np.ravel_multi_index(tuple(nearest), grid.shape)
 
 
-def collision_colours(maps, vertices: np.ndarray) -> np.ndarray:
-    """RGBA (V, 4) of collision-map vertices: the colour of the obstacle blocking the nearest point."""
-    mask = ~maps.collision_free
-    palette = np.array([obstacle_colour(j) for j in range(max(len(maps.obstacle_names), 1))] + [NO_DISTRIBUTION_COLOUR], np.uint8)
-    blocking = maps.collision.blocking_obstacle[nearest_in_mask(maps, mask, vertices)]
-    return _with_alpha(palette[np.where(blocking >= 0, blocking, len(palette) - 1)])
+def _palette(view, name: str) -> np.ndarray | None:
+    """RGB by cause of condition `name` (the last entry for a point without one), or None.
+
+    Collision: the colour of the obstacle that blocks. Force: blue where f_min binds, red where
+    f_max does, grey where no distribution exists."""
+    if name == "collision":
+        return np.array([obstacle_colour(j) for j in range(max(len(view.obstacle_names), 1))] + [NO_DISTRIBUTION_COLOUR], np.uint8)
+    if name == "force":
+        return np.array([SLACK_COLOUR, OVERLOAD_COLOUR, NO_DISTRIBUTION_COLOUR], np.uint8)
+    return None
 
 
-def force_colours(maps, vertices: np.ndarray) -> np.ndarray:
-    """RGBA (V, 4) of force-map vertices: blue where f_min binds, red where f_max does, grey where
-    no distribution exists (at the nearest force-infeasible grid point)."""
-    mask = ~maps.force_feasible
-    bound = maps.tension.limiting_bound[nearest_in_mask(maps, mask, vertices)]
-    palette = np.array([SLACK_COLOUR, OVERLOAD_COLOUR, NO_DISTRIBUTION_COLOUR], np.uint8)
-    return _with_alpha(palette[np.where(bound >= 0, bound, 2)])
+def map_colours(view, name: str, vertices: np.ndarray) -> np.ndarray:
+    """RGBA (V, 4) of the vertices of condition `name`'s map (a `map_view.MapView`): the colour of
+    the cause at the nearest failing grid point."""
+    palette, causes = _palette(view, name), view.attribution(name)
+    if palette is None or causes is None:
+        return _with_alpha(np.tile(np.array(PLAIN_MAP_COLOUR, np.uint8), (len(vertices), 1)))
+    cause = causes[nearest_in_mask(view.grid, view.failing(name), vertices)]
+    return _with_alpha(palette[np.where(cause >= 0, cause, len(palette) - 1)])
 
 
 def _with_alpha(rgb: np.ndarray) -> np.ndarray:
     return np.concatenate([rgb, np.full((len(rgb), 1), MAP_ALPHA, np.uint8)], axis=1)
-
-
-def map_colours(maps, name: str, vertices: np.ndarray) -> np.ndarray:
-    """RGBA (V, 4) of the vertices of condition `name`'s map."""
-    colouring = MAP_COLOURINGS.get(name)
-    if colouring is None:
-        return _with_alpha(np.tile(np.array(PLAIN_MAP_COLOUR, np.uint8), (len(vertices), 1)))
-    return colouring(maps, vertices)
-
-
-MAP_COLOURINGS = {"collision": collision_colours, "force": force_colours}

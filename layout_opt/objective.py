@@ -17,6 +17,7 @@ from mss.geometry import transform_points
 from mss.scene import Scene
 
 from .experiment import AttachedPoint
+from .map_view import MapView
 from .required_paths import path_verdict
 
 
@@ -26,6 +27,7 @@ class Assessment(NamedTuple):
     volumes: dict  # `objective_volumes` (ok only)
     duration_s: float
     detail: str = ""  # what failed, in words (the path file and move)
+    view: MapView | None = None  # the maps of the evaluation, for the recording (ok only)
 
 
 def required_points(layout: Scene, required) -> np.ndarray:
@@ -48,7 +50,8 @@ def region_mask(points: np.ndarray, region) -> np.ndarray:
 
 def objective_volumes(maps, region) -> dict:
     """The journal's volumes [m^3] of an evaluation (`mss.conditions.volume_keys`): feasible
-    inside `region` (or everywhere), then each condition's infeasible set."""
+    inside `region` (or everywhere), then each condition's infeasible set. `maps`: the
+    `FeasibilityMaps` or its `MapView`."""
     volumes = maps.volumes
     return {
         "feasible_m3": maps.grid.volume(maps.feasible & region_mask(maps.points, region)),
@@ -68,5 +71,5 @@ def assess(layout: Scene, experiment, evaluator: Evaluator) -> Assessment:
         verdict = path_verdict(layout, requirement)
         if verdict is not None:
             return Assessment("infeasible:required_path", verdict.violation, {}, time.perf_counter() - start, verdict.detail)
-    maps = evaluator.evaluate(layout)
-    return Assessment("ok", 0.0, objective_volumes(maps, experiment.objective.region), time.perf_counter() - start)
+    view = MapView.of(evaluator.evaluate(layout))
+    return Assessment("ok", 0.0, objective_volumes(view, experiment.objective.region), time.perf_counter() - start, view=view)

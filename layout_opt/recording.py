@@ -29,9 +29,10 @@ Time: the sequence timeline `candidate` (the candidate id; `evaluate --rrd` reco
 finished run shows its best candidate again one step after its last candidate (its layout, maps
 and text; no scalars), where the viewer opens. A rejected candidate (never evaluated) gets its
 text entry and parameter scalars only; an evaluated one gets everything above. Its volumes are
-computed here, from a fresh evaluation of the layout by an `mss.evaluate.Evaluator` (which
-reuses what did not change), the same way the run's objective computes them, so they equal the
-journal's.
+and maps are those of the evaluation the objective used (its `MapView`, returned by the worker),
+so they equal the journal's; only a layout the objective did not evaluate over the grid (its
+required points or paths failed), or a candidate of an earlier session of a resumed run, is
+evaluated here, by an `mss.evaluate.Evaluator` (which reuses what did not change).
 """
 
 import hashlib
@@ -61,6 +62,7 @@ from .colours import (
 )
 from .front_recording import FrontLog
 from .journal import VOLUME_KEYS, Candidate
+from .map_view import MapView
 from .objective import objective_volumes, required_points
 from .review_blueprint import TIMELINE, review_blueprint
 
@@ -96,7 +98,7 @@ def display_mesh(mesh: trimesh.Trimesh, max_faces: int = MAX_DISPLAY_FACES) -> t
         cell *= 1.5
 
 
-def cable_targets(maps: FeasibilityMaps) -> np.ndarray:
+def cable_targets(maps: MapView) -> np.ndarray:
     """(K, 3), K <= 5: the feasible grid points nearest to fixed spots spread over the workspace."""
     feasible = maps.points[maps.feasible]
     if not len(feasible):
@@ -143,6 +145,7 @@ class Recorder:
         self._next_best = 0  # the first id whose best-so-far is not yet logged
         self._best: float | None = None
         self._best_candidate: Candidate | None = None  # the run's best, from `on_finish`
+        self._best_view: MapView | None = None  # its maps, if evaluated in this session
         self._shown: dict[str, dict[int, bytes]] = {}  # entity -> {id logged at: digest of what it shows}
         self._recorded: set[int] = set()
         self.rec = rr.RecordingStream(APPLICATION_ID)
@@ -206,21 +209,23 @@ class Recorder:
     def on_finish(self, candidate: Candidate, best=None) -> None:
         """The `Run.on_finish` callback: record `candidate` (its layout rebuilt from the design space)."""
         self._best_candidate = best
+        if best is not None and best.id == candidate.id:
+            self._best_view = candidate.view
         layout = None
         if candidate.evaluated:
             layout = self.space.layout(candidate.values, baseline=candidate.id == 0)
-        self.record(candidate.id, candidate.values, candidate.status, layout, generation=candidate.generation,
+        self.record(candidate.id, candidate.values, candidate.status, layout, candidate.view, generation=candidate.generation,
                     violation=candidate.violation, has_volumes="feasible_m3" in candidate.volumes,
                     relocation=candidate.relocation_m, detail=candidate.detail)
         if self.front is not None:
             self.front.add(candidate)
 
-    def record(self, candidate_id: int, values, status: str, layout: Scene | None, maps: FeasibilityMaps | None = None,
+    def record(self, candidate_id: int, values, status: str, layout: Scene | None, view: MapView | None = None,
                generation: int | None = None, violation: float = 0.0, has_volumes: bool = True,
                relocation: float | None = None, detail: str = "") -> dict | None:
         """Log candidate `candidate_id`. `layout` None: not evaluated (rejected). Returns its volumes [m^3].
 
-        `maps`: its feasibility maps if already computed (else evaluated here). `has_volumes`:
+        `view`: its maps if already computed (else evaluated here). `has_volumes`:
         the objective gave it a volume (false for a candidate whose required points fail).
         `relocation`: its relocation effort [m]; `detail`: why it is infeasible, in words.
         """
@@ -233,8 +238,8 @@ class Recorder:
             rec.log("relocation/relocation_m", rr.Scalars(float(relocation)))
         volumes = None
         if layout is not None:
-            maps = maps if maps is not None else self.evaluator.evaluate(layout)
-            volumes = self._log_layout(int(candidate_id), layout, maps, status)
+            view = view if view is not None else MapView.of(self.evaluator.evaluate(layout))
+            volumes = self._log_layout(int(candidate_id), layout, view, status)
             if has_volumes:
                 for key, value in volumes.items():
                     rec.log(f"volumes/{key}", rr.Scalars(value))
@@ -261,7 +266,7 @@ class Recorder:
                 self.rec.log("volumes/best_m3", rr.Scalars(self._best))
             self._next_best += 1
 
-    def _log_layout(self, candidate_id: int, layout: Scene, maps: FeasibilityMaps, status: str) -> dict:
+    def _log_layout(self, candidate_id: int, layout: Scene, maps: MapView, status: str) -> dict:
         log = self.rec.log
         for name in self.movable:
             transform = layout.obstacle(name).transform
@@ -300,18 +305,17 @@ class Recorder:
         history[candidate_id] = key
         return True
 
-    def _log_maps(self, candidate_id: int, maps: FeasibilityMaps) -> None:
+    def _log_maps(self, candidate_id: int, maps: MapView) -> None:
         """The collision and force maps and the feasible points, each only when it changed
         (the viewer shows the latest one logged at or before a candidate)."""
         log = self.rec.log
         for condition in reported():
-            entity, mask = f"lab/maps/{condition.name}", ~maps.ok(condition.name)
-            attribution = condition.attribution(maps.results[condition.name])
-            if not self._changed(entity, candidate_id, mask, *(() if attribution is None else (attribution[mask],))):
+            entity, causes = f"lab/maps/{condition.name}", maps.causes[condition.name]
+            if not self._changed(entity, candidate_id, maps.failing_bits[condition.name], *(() if causes is None else (causes,))):
                 continue
-            mesh = display_mesh(map_mesh(maps.grid, mask))
+            mesh = display_mesh(map_mesh(maps.grid, maps.failing(condition.name)))
             log(entity, _mesh3d(mesh, map_colours(maps, condition.name, mesh.vertices)) if len(mesh.faces) else rr.Clear(recursive=False))
-        if self._changed("lab/feasible_points", candidate_id, maps.feasible):
+        if self._changed("lab/feasible_points", candidate_id, maps.feasible_bits):
             layers = np.arange(maps.grid.shape[2]) % FEASIBLE_POINT_Z_STRIDE == 0
             shown = maps.feasible & np.tile(layers, maps.grid.shape[0] * maps.grid.shape[1])
             log("lab/feasible_points", rr.Points3D(maps.points[shown].astype(np.float32), radii=0.02, colors=[FEASIBLE_COLOUR]))
@@ -368,7 +372,8 @@ class Recorder:
     def _show_best_again(self, best: Candidate, review_time: int) -> None:
         self.rec.set_time(TIMELINE, sequence=review_time)
         layout = self.space.layout(best.values, baseline=best.id == 0)
-        volumes = self._log_layout(review_time, layout, self.evaluator.evaluate(layout), best.status)
+        view = self._best_view if self._best_view is not None else MapView.of(self.evaluator.evaluate(layout))
+        volumes = self._log_layout(review_time, layout, view, best.status)
         text = self._text(best.id, best.generation, self.space.names, best.values, best.status, best.violation, volumes, True,
                           best.relocation_m, best.detail)
         self.rec.log("candidate", rr.TextDocument(
@@ -399,4 +404,4 @@ def _remove_dead_partials(path: Path) -> None:
 def record_scene(path, scene: Scene, maps: FeasibilityMaps | None = None) -> dict:
     """Record one scene (`evaluate --rrd`) as candidate 0; return its volumes [m^3]."""
     with Recorder(path, scene) as recorder:
-        return recorder.record(0, [], "ok", scene, maps)
+        return recorder.record(0, [], "ok", scene, None if maps is None else MapView.of(maps))

@@ -30,6 +30,7 @@ from mss.maps import map_mesh
 from mss.scene import Scene
 
 from ..colours import CABLE_COLOURS, FEASIBLE_COLOUR, map_colours, obstacle_colour
+from ..map_view import MapView
 from .session import Update
 
 BOUND_THICKNESS = 0.05  # m: a bounds box along an axis that does not move
@@ -183,7 +184,7 @@ class LabDrawing:
         mesh = map_mesh(maps.grid, mask)
         parts = {}
         if len(mesh.faces):
-            rgb = map_colours(maps, condition.name, mesh.vertices)[:, :3].astype(np.int64)
+            rgb = map_colours(MapView.of(maps), condition.name, mesh.vertices)[:, :3].astype(np.int64)
             packed = (rgb[:, 0] << 16) | (rgb[:, 1] << 8) | rgb[:, 2]  # one int per colour
             parts = {(k >> 16, (k >> 8) & 255, k & 255): part for k, part in split_by_label(mesh, packed).items()}
         nodes = self.map_nodes.setdefault(condition.name, {})
