@@ -2,7 +2,9 @@
 
 Runs `mss.bench` (the paper's grid, search reuse and the scaling table); see it for what is
 measured and how. Without SCENE it times the repository's bundled lab, so an installed copy
-outside a checkout needs SCENE.
+outside a checkout needs SCENE. `--search` times the search instead (`layout_opt.search_bench`:
+the evaluator alone, the loop, the local pool and Dask on the same candidates; SCENE is then an
+experiment file, by default the bundled satellite search).
 """
 
 from pathlib import Path
@@ -22,6 +24,8 @@ def register(sub):
     p.add_argument("--quick", action="store_true", help="reference on 2,000 random grid points, its full cost extrapolated")
     p.add_argument("--no-scaling", action="store_true", help="skip the scaling table (10^3 .. 10^6 points, 10^2 .. 10^5 triangles)")
     p.add_argument("--repeats", type=int, default=20, metavar="N", help="warm calls per timing; the minimum is reported (default 20)")
+    p.add_argument("--search", action="store_true", help="time the search instead: evaluator alone, loop, pool, Dask; recording size (SCENE: an experiment)")
+    p.add_argument("--budget", type=int, default=40, metavar="N", help="with --search: evaluations per configuration (default 40)")
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the figures to FILE")
     p.add_argument("--max-points", type=int, default=DEFAULT_MAX_POINTS, help=f"refuse larger grids (default {DEFAULT_MAX_POINTS:,})")
     p.set_defaults(run=run)
@@ -31,6 +35,8 @@ def run(args, console: Console) -> int:
     from mss.bench import main
     from mss.scene import load_scene
 
+    if args.search:
+        return _search(args)
     if args.repeats < 1:
         raise UsageError(f"--repeats: must be at least 1, got {args.repeats}")
     if args.max_points < 1:
@@ -48,3 +54,16 @@ def run(args, console: Console) -> int:
     argv += ["--no-scaling"] if args.no_scaling else []
     argv += ["--json", str(args.json)] if args.json else []
     return main(argv)
+
+
+def _search(args) -> int:
+    from ..experiment import load_experiment
+    from ..search_bench import DEFAULT_EXPERIMENT, main
+
+    experiment = args.scene or DEFAULT_EXPERIMENT
+    if args.budget < 1:
+        raise UsageError(f"--budget: must be at least 1, got {args.budget}")
+    if not experiment.is_file():
+        raise UsageError("EXPERIMENT: this installed copy has no bundled experiment (it is in the repository's experiments/); give one")
+    load_experiment(experiment)  # refuse a bad experiment in one line before timing anything
+    return main([str(experiment), "--budget", str(args.budget)])

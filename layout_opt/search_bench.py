@@ -1,0 +1,79 @@
+"""Candidates per second of the search, from the evaluator alone to a Dask cluster, in one run.
+
+    mss-layout bench --search [EXPERIMENT] [--budget N]      (python experiments/bench_search.py ...)
+
+Each configuration is a fresh process (start-up included, as a user sees it) on the same
+candidates (same method and seed): the evaluator alone (`objective.assess` on the candidates the
+loop evaluated, one `Evaluator`, nothing else), `mss-layout optimise` with one worker and the
+recording on, the local pool of two, and a Dask LocalCluster of two; then the recording's size per
+evaluated candidate. Ratios are between figures of this same run (the machine is shared).
+"""
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+DEFAULT_EXPERIMENT = Path(__file__).resolve().parents[1] / "experiments" / "relocate_satellite.yaml"  # in a checkout
+CONFIGURATIONS = (("loop, 1 worker", ["--workers", "1"]), ("local pool, 2 workers", ["--workers", "2"]),
+                  ("Dask LocalCluster, 2 workers", ["--workers", "2", "--executor", "dask", "--scheduler", "local"]))
+
+
+def evaluate_only(run_dir: Path) -> int:
+    """Assess the evaluated candidates of `run_dir` in this process (the evaluator alone); their count."""
+    from mss.evaluate import Evaluator
+
+    from .export import open_run
+    from .objective import assess
+
+    view = open_run(run_dir)
+    evaluator = Evaluator()
+    evaluated = [c for c in view.candidates if c.evaluated]
+    for candidate in evaluated:
+        assess(view.space.layout(candidate.values, baseline=candidate.id == 0), view.experiment, evaluator)
+    return len(evaluated)
+
+
+def _timed(argv: list[str]) -> float:
+    start = time.perf_counter()
+    subprocess.run([sys.executable, *argv], check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - start
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("experiment", nargs="?", type=Path, default=DEFAULT_EXPERIMENT)
+    parser.add_argument("--budget", type=int, default=40)
+    parser.add_argument("--method", default="cmaes")
+    parser.add_argument("--evaluate-only", type=Path, metavar="RUN_DIR", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.evaluate_only is not None:
+        evaluate_only(args.evaluate_only)
+        return 0
+    folder = Path(tempfile.mkdtemp(prefix="bench-search-"))
+    seconds, runs = {}, {}
+    for name, flags in CONFIGURATIONS:
+        runs[name] = folder / f"run{len(runs)}"
+        seconds[name] = _timed(["-m", "layout_opt.cli", "optimise", str(args.experiment), "--out", str(runs[name]),
+                                "--budget", str(args.budget), "--method", args.method, "--seed", "0", *flags])
+    first = runs[CONFIGURATIONS[0][0]]
+    seconds = {"evaluator alone": _timed(["-m", "layout_opt.search_bench", "--evaluate-only", str(first)])} | seconds
+    from .export import open_run
+
+    evaluated = sum(c.evaluated for c in open_run(first).candidates)
+    print(f"{args.experiment.name}: {args.method}, seed 0, {evaluated} evaluated candidates, each configuration a fresh process")
+    print("| configuration | seconds | candidates/s |\n| --- | ---: | ---: |")
+    for name, value in seconds.items():
+        print(f"| {name} | {value:.1f} | {evaluated / value:.2f} |")
+    loop, alone = seconds["loop, 1 worker"], seconds["evaluator alone"]
+    dask, pool = seconds["Dask LocalCluster, 2 workers"], seconds["local pool, 2 workers"]
+    size = (first / "recording.rrd").stat().st_size / 1000 / evaluated
+    print(f"loop / evaluator alone: {loop / alone:.2f} (target <= 1.5); Dask / pool: {dask / pool:.2f} (target <= 1.2); "
+          f"recording {size:.1f} kB per candidate (target <= 40)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
