@@ -68,7 +68,8 @@ def read_side(text: str, role: str) -> Side:
         run_dir, candidate_id = Path(run_text), int(id_text)
     else:
         raise UsageError(f"{role}: '{text}' is neither a scene file nor RUN_DIR or RUN_DIR:ID of an optimise run")
-    from .export import choose_candidate, open_run
+    from .export import choose_candidate
+    from .run_dir import open_run
 
     view = open_run(run_dir)
     candidate = choose_candidate(view, candidate_id)
@@ -93,7 +94,7 @@ def write_comparison(comparison: Comparison, out) -> dict:
     from mss.files import staged_folder, write_atomic
     from mss.maps import map_mesh, write_stl
 
-    from .outputs import json_bytes
+    from .evaluation_files import json_bytes
 
     result = comparison.result()
     grid = comparison.maps_a.grid

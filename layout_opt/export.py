@@ -1,8 +1,7 @@
 """The export bundle for the lab team: one candidate of a run as files they can load.
 
-`open_run(run_dir)` reads a run folder (read-only): its experiment, scene, design space and
-journaled candidates, refusing a foreign or corrupted RUN_DIR in one line. `export_bundle`
-writes, for one evaluated candidate, into a folder:
+`export_bundle` writes, for one evaluated candidate of a run read back by
+`layout_opt.run_dir.open_run`, into a folder:
 
     scene.yaml            the layout as a full scene; its meshes copied to meshes/, referenced relatively
     meshes/...            the mesh files the scene uses
@@ -30,7 +29,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import optuna
 
 from mss.conditions import map_sets, reported, volume_labels
 from mss.evaluate import Evaluator, check_points, evaluate
@@ -41,80 +39,20 @@ from mss.safe_maps import safe_maps
 from mss.scene import Scene, load_scene, save_scene
 from mss.urdf import build_urdf
 
-from .design_space import DesignSpace
-from .errors import RunDirError, UsageError
-from .experiment import load_experiment
+from .errors import UsageError
+from .evaluation_files import json_bytes, summary, write_maps
 from .floorplan import MOVE_TOLERANCE, floorplan_png
 from .front_plot import front_png
-from .journal import JOURNAL_ERRORS, STUDY_NAME, Candidate, Journal, database_problem, default_storage, describe_difference, read_only_url
+from .journal import Candidate
 from .objective import objective_volumes, required_points
-from .optimise import read_run_info
 from .pareto import front_report
-from .outputs import json_bytes, summary, write_maps
-from .run import Run, RunSettings, best_candidate, run_meta
+from .run import best_candidate
+from .run_dir import RunView
 
 MANIFEST = "bundle.json"
 FRONT_IMAGE = "front.png"  # with objective.trade_off
 MESH_FOLDER = "meshes"
 LAB_FILES = ("lab.urdf", "lab.scene")
-
-
-@dataclass(frozen=True)
-class RunView:
-    """A run folder as read back: what made it and what its journal holds."""
-
-    run_dir: Path
-    experiment_path: Path
-    experiment: object  # layout_opt.experiment.Experiment
-    scene: Scene  # the baseline
-    space: DesignSpace
-    settings: RunSettings
-    candidates: list[Candidate]
-
-    def layout(self, candidate: Candidate) -> Scene:
-        return self.space.layout(candidate.values, baseline=candidate.id == 0)
-
-
-def _stored_meta(run_dir: Path, url: str) -> dict:
-    """The run's identity as its journal stores it; `RunDirError` if study.db is not a journal."""
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    try:
-        study = optuna.load_study(study_name=STUDY_NAME, storage=url)
-        meta = study.user_attrs.get("meta")
-    except Exception as error:  # sqlite / sqlalchemy / optuna errors: all mean "not a readable journal"
-        raise RunDirError(f"{run_dir}/study.db: not a readable run journal ({database_problem(error)})") from None
-    if not isinstance(meta, dict):
-        raise RunDirError(f"{run_dir}/study.db: the journal names no run (no meta); it was not written by mss-layout optimise")
-    return meta
-
-
-def open_run(run_dir) -> RunView:
-    """Read RUN_DIR (never writing to it); `RunDirError` in one line if it is not a usable run."""
-    run_dir = Path(run_dir)
-    info = read_run_info(run_dir)
-    try:
-        experiment_path = Path(info["experiment"])
-        settings = RunSettings(**info["settings"])
-    except (KeyError, TypeError) as error:
-        raise RunDirError(f"{run_dir}/run.json: corrupted (missing or bad key {error}); it was not written by mss-layout optimise") from None
-    if not experiment_path.is_file():
-        raise RunDirError(f"{run_dir}/run.json: the run's experiment {experiment_path} no longer exists; restore it to export this run")
-    experiment, scene = load_experiment(experiment_path)
-    run = Run(experiment, scene, settings)  # as optimise builds it: the same space and optimiser, so the same meta
-    space = run.space
-    meta = run_meta(experiment, settings, space, run.optimiser)
-    storage = read_only_url(info.get("storage") or default_storage(run_dir))  # works in a read-only RUN_DIR
-    stored = _stored_meta(run_dir, storage)
-    if stored != meta:
-        raise RunDirError(
-            f"{run_dir}: the experiment {experiment_path}, its scene or a mesh changed since this run "
-            f"(changed: {describe_difference(stored, meta)}); export needs them as they were when the run was made"
-        )
-    try:
-        candidates = Journal(storage, meta, read_only=True).candidates()
-    except JOURNAL_ERRORS as error:  # e.g. a damaged page past the study's header
-        raise RunDirError(f"{run_dir}/study.db: the journal cannot be read ({database_problem(error)}); restore it from a copy") from None
-    return RunView(run_dir, experiment_path, experiment, scene, space, settings, candidates)
 
 
 def choose_candidate(view: RunView, candidate_id: int | None) -> Candidate:
@@ -467,4 +405,4 @@ def report_markdown(view, candidate, scene, before, after, changes, reproduces, 
     return "\n".join(lines)
 
 
-__all__ = ["RunView", "open_run", "choose_candidate", "check_out_folder", "export_bundle", "layout_moves", "ExportResult"]
+__all__ = ["choose_candidate", "check_out_folder", "export_bundle", "layout_moves", "ExportResult"]

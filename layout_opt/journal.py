@@ -1,4 +1,4 @@
-"""The run journal: an Optuna study in RUN_DIR/study.db, one trial per candidate.
+"""The run journal: an Optuna study (by default RUN_DIR/study.db, `layout_opt.run_dir`), one trial per candidate.
 
 Candidate id = trial number. A generation's proposals are written first, in one transaction
 (WAITING, with their design vector; rejected ones straight away as FAIL with their status); an
@@ -12,7 +12,6 @@ import warnings
 from contextlib import contextmanager
 from datetime import datetime
 from dataclasses import dataclass, field
-from pathlib import Path
 from urllib.parse import quote
 
 import optuna
@@ -112,9 +111,18 @@ def read_only_url(storage_url: str) -> str:
     return f"{prefix}file:{quote(storage_url[len(prefix):])}?mode=ro&uri=true"
 
 
-def default_storage(run_dir: Path) -> str:
-    """The journal's URL when none is given: SQLite in RUN_DIR/study.db."""
-    return f"sqlite:///{Path(run_dir).resolve() / 'study.db'}"
+def stored_meta(storage_url: str, where: str) -> dict:
+    """The run's identity as the journal at `storage_url` stores it, read without writing;
+    `RunDirError` naming `where` if it is not an mss-layout journal."""
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    try:
+        study = optuna.load_study(study_name=STUDY_NAME, storage=storage_url)
+        meta = study.user_attrs.get("meta")
+    except Exception as error:  # sqlite / sqlalchemy / optuna errors: all mean "not a readable journal"
+        raise RunDirError(f"{where}: not a readable run journal ({database_problem(error)})") from None
+    if not isinstance(meta, dict):
+        raise RunDirError(f"{where}: the journal names no run (no meta); it was not written by mss-layout optimise")
+    return meta
 
 
 class Journal:
@@ -163,10 +171,6 @@ class Journal:
                     warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # stable since Optuna 3.2
                     self.study.set_metric_names([OBJECTIVE_NAME])
         return self.study.user_attrs.get("meta")
-
-    @classmethod
-    def in_run_dir(cls, run_dir: Path, meta: dict) -> "Journal":
-        return cls(default_storage(run_dir), meta)
 
     def candidates(self) -> list[Candidate]:
         """Every journaled candidate in id order."""

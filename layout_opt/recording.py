@@ -67,7 +67,6 @@ from .objective import objective_volumes, required_points
 from .review_blueprint import TIMELINE, review_blueprint
 
 APPLICATION_ID = "mss-layout"
-RECORDING_NAME = "recording.rrd"
 
 MAX_DISPLAY_FACES = 30_000  # per map mesh; beyond this it is decimated for display (finer grids)
 FEASIBLE_POINT_Z_STRIDE = 2  # feasible points of every other grid layer in z

@@ -19,7 +19,7 @@ from .design_space import DesignSpace
 from .executors import make_executor
 from .errors import RunDirError
 from .claims import Claims, SoleDriver
-from .journal import STUDY_NAME, Candidate, Journal, default_storage
+from .journal import STUDY_NAME, Candidate, Journal
 from .optimisers import Told, make_optimiser
 from .optimisers.base import Optimiser
 from .relocation import RelocationEffort
@@ -76,10 +76,10 @@ class Run:
         self.on_finish = on_finish or (lambda candidate, best: None)
         self.sole_driver = False  # True: no other driver shares the journal, so no claim in it is alive
 
-    def open_journal(self, run_dir: Path, storage: str | None = None) -> Journal:
-        """Create or reopen the journal (in `run_dir`, or at the database URL `storage`)."""
+    def open_journal(self, storage_url: str) -> Journal:
+        """Create or reopen the journal at the database URL (`layout_opt.run_dir.journal_url`)."""
         meta = run_meta(self.experiment, self.settings, self.space, self.optimiser)
-        self.journal = Journal(storage or default_storage(run_dir), meta)
+        self.journal = Journal(storage_url, meta)
         return self.journal
 
     def _proposals(self, generation: int, candidates: list[Candidate]) -> list[np.ndarray]:
@@ -180,10 +180,13 @@ class Run:
 
 
 def run_to_end(experiment, scene, run_dir: Path, settings: RunSettings, on_finish=None, storage: str | None = None) -> list[Candidate]:
-    """Run (or resume) the search of `experiment` in `run_dir`; return every candidate."""
+    """Run (or resume) the search of `experiment` with its journal in `run_dir` (or at `storage`);
+    return every candidate."""
+    from .run_dir import journal_url  # run_dir imports this module (it reads runs back with `Run`)
+
     run = Run(experiment, scene, settings, on_finish)
     Path(run_dir).mkdir(parents=True, exist_ok=True)
-    run.open_journal(run_dir, storage)
+    run.open_journal(journal_url(run_dir, storage))
     return run.execute()
 
 

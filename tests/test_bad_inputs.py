@@ -268,12 +268,12 @@ def test_a_full_disk_while_evaluating_leaves_the_old_outputs_whole(tmp_path, cap
     scene = write_scene(tmp_path)
     assert main(["evaluate", str(scene), "--out", str(tmp_path / "out"), "--maps", "grid"]) == 0
     capsys.readouterr()
-    import layout_opt.outputs
+    import layout_opt.evaluation_files
 
     def full(path, content):
         raise OSError(28, "No space left on device", str(path))
 
-    monkeypatch.setattr(layout_opt.outputs, "write_atomic", full)
+    monkeypatch.setattr(layout_opt.evaluation_files, "write_atomic", full)
     data = scene_dict()
     data["obstacles"][1]["pose"]["xyz"] = [2.0, 4.0, 0.45]  # new maps, had they been written
     scene.write_text(yaml.safe_dump(data, sort_keys=False))

@@ -62,7 +62,7 @@ def _open_scene(args):
 
 def _open_candidate(args):
     """(layout, experiment, default save path) of the candidate of a RUN_DIR that args name."""
-    from ..export import open_run
+    from ..run_dir import open_run
     from ..run import best_candidate
 
     if args.experiment is not None:

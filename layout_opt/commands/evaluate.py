@@ -58,7 +58,7 @@ def run(args, console: Console) -> Outcome:
     check_creatable(args.out)
     from mss.evaluate import evaluate  # the evaluator stack, once the input is known to be good
 
-    from ..outputs import summary, write_evaluation
+    from ..evaluation_files import summary, write_evaluation
     from ..progress import stage_progress
 
     with stage_progress(console, enabled=args.method == "reference") as progress:

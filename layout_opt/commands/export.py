@@ -21,10 +21,10 @@ def register(sub):
 
 
 def run(args, console: Console) -> Outcome:
-    from ..optimise import read_run_info
+    from ..run_dir import open_run, read_info
 
-    read_run_info(args.run_dir)  # a folder that is no run is refused before the export stack loads
-    from ..export import check_out_folder, choose_candidate, export_bundle, open_run
+    read_info(args.run_dir)  # a folder that is no run is refused before the export stack loads
+    from ..export import check_out_folder, choose_candidate, export_bundle
 
     view = open_run(args.run_dir)
     candidate = choose_candidate(view, args.candidate)

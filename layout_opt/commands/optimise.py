@@ -29,7 +29,7 @@ def register(sub):
 
 
 def run(args, console: Console):
-    from ..optimise import optimise
+    from ..optimise_job import optimise
 
     for flag in ("budget", "workers"):
         value = getattr(args, flag)

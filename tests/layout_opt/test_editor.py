@@ -24,7 +24,7 @@ from layout_opt.editor import Editor
 from layout_opt.editor.drawing import box_edges, quaternion_yaw, split_by_label, yaw_quaternion
 from layout_opt.editor.session import Coalescer
 from layout_opt.experiment import load_experiment
-from layout_opt.export import open_run
+from layout_opt.run_dir import open_run
 from mss.evaluate import check_points, evaluate
 from mss.scene import load_scene
 from tests.layout_opt.conftest import MOVING_EXPERIMENT, SMALL_EXPERIMENT, write_experiment

@@ -15,6 +15,7 @@ from layout_opt.executors import PoolExecutor
 from layout_opt.experiment import load_experiment
 from layout_opt.journal import Journal
 from layout_opt.run import Run, RunSettings
+from layout_opt.run_dir import journal_url
 from tests.layout_opt.conftest import write_experiment
 from tests.layout_opt.test_kill import _finished, _optimise
 from tests.layout_opt.test_run import outcome, run_in
@@ -52,7 +53,7 @@ def test_ctrl_c_inside_a_journal_read_exits_130_with_the_hint_and_resumes(tmp_pa
     monkeypatch.setattr(Journal, "candidates", read)
     assert main(["optimise", str(experiment), "--out", str(run_dir), "--resume", "--no-record"]) == 0
     experiment_model, scene = load_experiment(experiment)
-    candidates = Run(experiment_model, scene, RunSettings("cmaes", 4, 3, 1)).open_journal(run_dir).candidates()
+    candidates = Run(experiment_model, scene, RunSettings("cmaes", 4, 3, 1)).open_journal(journal_url(run_dir)).candidates()
     assert sum(c.evaluated for c in candidates) == 4 and all(c.finished for c in candidates)
 
 
@@ -77,7 +78,7 @@ def test_a_killed_pool_worker_costs_nothing(tmp_path):
     experiment, scene = load_experiment(experiment_file)
     run = Run(experiment, scene, RunSettings("cmaes", 5, 3, 2))
     (tmp_path / "run").mkdir()
-    run.open_journal(tmp_path / "run")
+    run.open_journal(journal_url(tmp_path / "run"))
     executor = PoolExecutor(run.space, experiment, 2)
     killed = []
 

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from layout_opt.cli import main
 from layout_opt.design_space import DesignSpace
 from layout_opt.experiment import load_experiment
-from layout_opt.export import open_run
+from layout_opt.run_dir import open_run
 from layout_opt.objective import objective_volumes
 from layout_opt.optimisers import make_optimiser
 from layout_opt.pareto import front, hypervolume, nondominated

@@ -11,7 +11,7 @@ from rerun.chunk import RrdReader
 from layout_opt.cli import main
 from layout_opt.design_space import DesignSpace
 from layout_opt.experiment import load_experiment
-from layout_opt.export import open_run
+from layout_opt.run_dir import open_run
 from layout_opt.recording import Recorder, display_mesh
 from mss.evaluate import evaluate
 from mss.scene import load_scene

@@ -9,7 +9,7 @@ import yaml
 
 from layout_opt.cli import main
 from layout_opt.experiment import load_experiment
-from layout_opt.export import open_run
+from layout_opt.run_dir import open_run
 from layout_opt.run import RunSettings, best_candidate, run_to_end
 from mss.path_check import check_path
 from tests.layout_opt.conftest import SMALL_EXPERIMENT, write_experiment

@@ -12,8 +12,8 @@ import pytest
 import trimesh
 
 from layout_opt.cli import main
-from layout_opt.journal import STUDY_NAME, Candidate, Journal, default_storage, read_only_url
-from layout_opt.optimise import _lock
+from layout_opt.journal import STUDY_NAME, Candidate, Journal, read_only_url
+from layout_opt.run_dir import _lock, journal_url
 from tests.helpers import folder_digest
 from tests.layout_opt.conftest import SMALL_EXPERIMENT, write_experiment
 
@@ -137,7 +137,7 @@ def test_export_reads_the_journal_read_only(short_run, tmp_path, capsys):
     before = folder_digest(run_dir)
     assert main(["export", str(run_dir), "--out", str(tmp_path / "bundle"), "--maps", "grid"]) == 0, capsys.readouterr().err
     assert folder_digest(run_dir) == before
-    url = read_only_url(default_storage(run_dir))
+    url = read_only_url(journal_url(run_dir))
     meta = optuna.load_study(study_name=STUDY_NAME, storage=url).user_attrs["meta"]
     journal = Journal(url, meta, read_only=True)  # what export opens: it cannot write, so a read-only RUN_DIR works
     with pytest.raises(Exception) as caught:

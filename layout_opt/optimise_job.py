@@ -1,4 +1,5 @@
-"""The `optimise` command: validate, open (or resume) RUN_DIR, run the search, write the results.
+"""The optimise job behind `mss-layout optimise` (whose flags `layout_opt.commands.optimise` parses):
+validate, open (or resume) RUN_DIR (`layout_opt.run_dir`), run the search, write the results.
 
 A run is what it claims to be: RUN_DIR/run.json keeps the settings it was started with, and a
 `--resume` runs on with those (a different value is refused, naming it and the stored one; a
@@ -7,23 +8,17 @@ refusal leaves no RUN_DIR behind, and an existing one as it was.
 """
 
 import dataclasses
-import fcntl
-import json
 import os
-import shutil
-import socket
 import sys
 import warnings
-from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from rich.console import Console
 
-from mss.errors import MssError
-from mss.files import write_text_atomic
 from mss.grid import DEFAULT_MAX_POINTS, check_grid_size
 
+from . import run_dir as files
 from .commands.outcome import Outcome
 from .errors import NoAdmissibleLayout, RunDirError, UsageError
 from .experiment import ExperimentError, load_experiment
@@ -34,85 +29,9 @@ if TYPE_CHECKING:  # the search stack (Optuna, rerun, the evaluator) is imported
     from .run import Run
 
 
-RUN_INFO = "run.json"
-LOCK_NAME = "run.lock"
 WORKERS_PER_CORE = 4  # more worker processes than this per core only thrash
 MAX_SEED = 2**32 - 1  # numpy's legacy generators (and CMA-ES) take 32-bit seeds
 RESUMABLE = ("method", "budget", "seed", "workers", "executor")  # run.json settings a resume must keep
-
-
-def prepare_run_dir(run_dir: Path, resume: bool):
-    """Refuse a non-empty RUN_DIR unless resuming; create it if missing; return its held lock."""
-    if run_dir.exists() and not run_dir.is_dir():
-        raise RunDirError(f"--out: '{run_dir}' exists and is not a folder; choose another path")
-    if run_dir.is_dir():
-        _refuse_if_in_use(run_dir)
-    entries = [p for p in run_dir.iterdir() if p.name != LOCK_NAME] if run_dir.is_dir() else []
-    if entries and not resume:
-        raise RunDirError(f"--out: '{run_dir}' is not empty; pass --resume to continue that run, or choose a new folder")
-    if resume and entries and not any((run_dir / n).is_file() for n in ("study.db", RUN_INFO)):
-        raise RunDirError(f"--out: '{run_dir}' holds no study.db or {RUN_INFO}, so it is not a run folder of mss-layout; choose another path")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    return _lock(run_dir)
-
-
-def _lock(run_dir: Path):
-    """An exclusive lock on RUN_DIR/run.lock, held while the returned file is open (a killed
-    process releases it with its file descriptors)."""
-    handle = open(run_dir / LOCK_NAME, "a+")
-    try:
-        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        handle.seek(0)
-        holder = handle.read().strip() or "another process"
-        handle.close()
-        raise RunDirError(f"--out: '{run_dir}' is in use by {holder}; wait until it ends, or choose another folder") from None
-    handle.truncate(0)
-    handle.write(f"mss-layout process {os.getpid()} on {socket.gethostname()}\n")
-    handle.flush()
-    return handle
-
-
-def _refuse_if_in_use(run_dir: Path) -> None:
-    """Refuse RUN_DIR while another process holds its lock (testing it changes nothing)."""
-    path = run_dir / LOCK_NAME
-    if not path.is_file():
-        return
-    with open(path) as handle:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_SH | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = handle.read().strip() or "another process"
-            raise RunDirError(f"--out: '{run_dir}' is in use by {holder}; wait until it ends, or choose another folder") from None
-
-
-def write_run_info(run_dir: Path, experiment_path: Path, experiment, settings: RunSettings, storage: str | None) -> None:
-    """RUN_DIR/run.json: which experiment, scene, settings and journal made the run.
-
-    `storage` is null for the default journal, RUN_DIR/study.db, so that a moved RUN_DIR works.
-    """
-    info = {
-        "experiment": str(Path(experiment_path).resolve()),
-        "scene": str(experiment.scene),
-        "settings": dataclasses.asdict(settings),
-        "storage": storage,
-    }
-    write_text_atomic(run_dir / RUN_INFO, json.dumps(info, indent=2) + "\n")
-
-
-def read_run_info(run_dir: Path) -> dict:
-    """The run.json of RUN_DIR; `RunDirError` if RUN_DIR is not a run folder."""
-    if not Path(run_dir).is_dir():
-        raise RunDirError(f"RUN_DIR '{run_dir}' is not a folder; give the --out folder of an mss-layout optimise run")
-    path = Path(run_dir) / RUN_INFO
-    if not path.is_file():
-        raise RunDirError(f"'{run_dir}' is not a run folder of mss-layout optimise (no {RUN_INFO})")
-    try:
-        info = json.loads(path.read_text())
-        RunSettings(**info["settings"])
-        return info
-    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as error:
-        raise RunDirError(f"{path}: corrupted ({type(error).__name__}: {error}); the journal study.db may still be intact") from None
 
 
 def check_settings(settings: RunSettings, overrides: dict, experiment_path: Path, max_points: int) -> None:
@@ -160,7 +79,7 @@ def resumed_settings(run_dir: Path, info: dict, file_settings: RunSettings, over
             settings = dataclasses.replace(settings, budget=value)
         else:
             raise UsageError(
-                f"--{key} {value}: the run in {run_dir} was made with {key} {old} ({RUN_INFO}); "
+                f"--{key} {value}: the run in {run_dir} was made with {key} {old} ({files.RUN_INFO}); "
                 f"resume without --{key} (or with --{key} {old}), or start a new RUN_DIR"
                 + (" (a larger --budget extends it)" if key == "budget" and not OPTIMISERS[stored.method].plans_by_budget else "")
                 + (f"; {stored.method} plans its stages by the budget, so its runs cannot be extended" if key == "budget" and OPTIMISERS[stored.method].plans_by_budget else "")
@@ -172,32 +91,15 @@ def resumed_settings(run_dir: Path, info: dict, file_settings: RunSettings, over
     stored_storage = info.get("storage")
     if storage is not None and storage != stored_storage:
         raise UsageError(
-            f"--storage {storage}: the run in {run_dir} journals to {stored_storage or 'RUN_DIR/study.db'} ({RUN_INFO}); "
+            f"--storage {storage}: the run in {run_dir} journals to {stored_storage or 'RUN_DIR/study.db'} ({files.RUN_INFO}); "
             "resume without --storage, or start a new RUN_DIR"
         )
     if stored_storage is None:
-        journal = run_dir / "study.db"
+        journal = files.study_path(run_dir)
         if not journal.is_file() or journal.stat().st_size == 0:
             state = "is empty (0 bytes)" if journal.is_file() else "is missing"
             raise RunDirError(f"{journal}: the run's journal {state}, so the run cannot be resumed; restore it, or start a new RUN_DIR")
     return settings, stored_storage
-
-
-@contextmanager
-def _undone_if_refused(run_dir: Path, before: set[str] | None, journal_empty):
-    """On a refusal while nothing is journaled, remove what this process added to RUN_DIR (all of
-    it if it created RUN_DIR): a refusal leaves the folder as it was."""
-    try:
-        yield
-    except (MssError, OSError, KeyboardInterrupt):
-        if journal_empty():
-            if before is None:
-                shutil.rmtree(run_dir, ignore_errors=True)
-            else:
-                for path in run_dir.iterdir():
-                    if path.name not in before:
-                        shutil.rmtree(path) if path.is_dir() else path.unlink(missing_ok=True)
-        raise
 
 
 def _front_method(experiment, overrides: dict) -> dict:
@@ -220,7 +122,7 @@ def optimise(
     try:
         return _optimise(experiment_path, run_dir, overrides, resume, console, record, max_points, storage)
     except KeyboardInterrupt:
-        if (run_dir / RUN_INFO).is_file():
+        if (run_dir / files.RUN_INFO).is_file():
             print(f"mss-layout optimise: interrupted; the journal is intact. Resume with: {hint}", file=sys.stderr)
         else:
             print(f"mss-layout optimise: interrupted before the run started; run the command again: {hint}", file=sys.stderr)
@@ -233,11 +135,11 @@ def _optimise(experiment_path, run_dir, overrides, resume, console, record, max_
     # The search stack (Optuna, rerun, the evaluator) once the files are known to be good.
     from .executors import make_executor
     from .journal import JOURNAL_ERRORS, check_storage_url, database_problem
-    from .recording import RECORDING_NAME, Recorder
+    from .recording import Recorder
     from .run import Run
 
     settings = RunSettings(**(experiment.optimiser.model_dump() | overrides | _front_method(experiment, overrides)))
-    info = read_run_info(run_dir) if resume and (run_dir / RUN_INFO).is_file() else None
+    info = files.read_info(run_dir) if resume and (run_dir / files.RUN_INFO).is_file() else None
     if info is not None:
         settings, storage = resumed_settings(run_dir, info, settings, overrides, storage, console)
     check_settings(settings, overrides, experiment_path, max_points)
@@ -249,15 +151,15 @@ def _optimise(experiment_path, run_dir, overrides, resume, console, record, max_
         warnings.warn(f"--method refine moves pulleys only: {', '.join(held)} stay as the scene has them; use cmaes to move obstacles too")
     run.sole_driver = storage is None  # RUN_DIR/study.db under RUN_DIR's lock: every older claim is a dead driver's
     before = {p.name for p in run_dir.iterdir()} if run_dir.is_dir() else None
-    lock = prepare_run_dir(run_dir, resume)
+    lock = files.prepare(run_dir, resume)
     try:
         executor = None
-        with _undone_if_refused(run_dir, before, lambda: _journal_empty(run)):
-            journal = run.open_journal(run_dir, storage)
+        with files.undone_if_refused(run_dir, before, lambda: _journal_empty(run)):
+            journal = run.open_journal(files.journal_url(run_dir, storage))
             executor = make_executor(run.space, experiment, settings.workers, settings.executor, settings.scheduler)
             if info is None or settings != RunSettings(**info["settings"]):
-                write_run_info(run_dir, experiment_path, experiment, settings, storage)
-        recorder = Recorder(run_dir / RECORDING_NAME, scene, run.space, experiment, name=run_dir.name) if record else None
+                files.write_info(run_dir, experiment_path, experiment, settings, storage)
+        recorder = Recorder(files.recording_path(run_dir), scene, run.space, experiment, name=run_dir.name) if record else None
         try:
             candidates = _search(run, executor, recorder, console)
         except NoAdmissibleLayout as error:
@@ -303,10 +205,8 @@ def _search(run: "Run", executor, recorder, console: Console):
 def _write_csv_if_readable(run_dir: Path, journal, axis_names) -> None:
     """candidates.csv after an interrupt, if the journal answers (a query cut short may leave the
     connection unusable; the journal itself is intact and a resume rewrites the CSV)."""
-    from .run_outputs import write_candidates_csv
-
     try:
-        write_candidates_csv(run_dir / "candidates.csv", journal.candidates(), axis_names)
+        files.write_candidates(run_dir, journal.candidates(), axis_names)
     except Exception:  # noqa: BLE001 - any failure here only postpones the CSV to the resume
         pass
 
@@ -314,9 +214,8 @@ def _write_csv_if_readable(run_dir: Path, journal, axis_names) -> None:
 def _finish(run: "Run", run_dir: Path, candidates, console: Console) -> Outcome:
     from .pareto import PARETO_NAME, write_pareto_csv
     from .run import best_candidate
-    from .run_outputs import write_best, write_candidates_csv
 
-    write_candidates_csv(run_dir / "candidates.csv", candidates, run.space.names)
+    files.write_candidates(run_dir, candidates, run.space.names)
     front = write_pareto_csv(run_dir / PARETO_NAME, candidates, run.space.names) if run.experiment.objective.trade_off else None
     best = best_candidate(candidates)
     evaluated = sum(c.evaluated for c in candidates)
@@ -324,7 +223,7 @@ def _finish(run: "Run", run_dir: Path, candidates, console: Console) -> Outcome:
     if best is None:
         console.print("no candidate met the constraints; nothing written to best/")
         return Outcome(1, result | {"best": None})
-    data = write_best(run_dir / "best", run.space.layout(best.values, baseline=best.id == 0), best, candidates[0])
+    data = files.write_best(run_dir, run.space.layout(best.values, baseline=best.id == 0), best, candidates[0])
     ratio, baseline = data["improvement_ratio"], data["baseline_volume_m3"]
     if ratio is not None:
         versus = f"baseline {baseline:.3f} m^3, {100 * (ratio - 1):+.1f}%"
@@ -345,7 +244,7 @@ def _finish(run: "Run", run_dir: Path, candidates, console: Console) -> Outcome:
     best_result = {
         "candidate": best.id, "values": dict(zip(run.space.names, best.values)), "volume_m3": best.volumes,
         "baseline_volume_m3": data["baseline_volume_m3"], "improvement_m3": data["improvement_m3"],
-        "improvement_ratio": data["improvement_ratio"], "scene": str(run_dir / "best" / "scene.yaml"),
+        "improvement_ratio": data["improvement_ratio"], "scene": str(files.best_scene_path(run_dir)),
         "near_bounds": [{"axis": n.axis.name, "value": n.value, "side": n.side} for n in on_bounds],
     }
     return Outcome(0, result | {"best": best_result})
