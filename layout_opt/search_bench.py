@@ -25,7 +25,7 @@ def evaluate_only(run_dir: Path) -> int:
     """Assess the evaluated candidates of `run_dir` in this process (the evaluator alone); their count."""
     from mss.evaluate import Evaluator
 
-    from .export import open_run
+    from .run_dir import open_run
     from .objective import assess
 
     view = open_run(run_dir)
@@ -60,7 +60,7 @@ def main(argv=None) -> int:
                                 "--budget", str(args.budget), "--method", args.method, "--seed", "0", *flags])
     first = runs[CONFIGURATIONS[0][0]]
     seconds = {"evaluator alone": _timed(["-m", "layout_opt.search_bench", "--evaluate-only", str(first)])} | seconds
-    from .export import open_run
+    from .run_dir import open_run
 
     evaluated = sum(c.evaluated for c in open_run(first).candidates)
     print(f"{args.experiment.name}: {args.method}, seed 0, {evaluated} evaluated candidates, each configuration a fresh process")

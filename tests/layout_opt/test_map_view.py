@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from layout_opt.cli import main
 from layout_opt.colours import NO_DISTRIBUTION_COLOUR, OVERLOAD_COLOUR, SLACK_COLOUR, map_colours, obstacle_colour
-from layout_opt.export import open_run
+from layout_opt.run_dir import open_run
 from layout_opt.map_view import MapView
 from mss.conditions import reported
 from mss.evaluate import Evaluator, evaluate
