@@ -9,7 +9,8 @@ import pytest
 import trimesh
 
 from layout_opt.cli import main
-from layout_opt.export import MANIFEST, obstacle_change, pulley_change
+from layout_opt.export import MANIFEST
+from layout_opt.report import obstacle_change, pulley_change
 from layout_opt.run_dir import open_run
 from mss.evaluate import evaluate
 from mss.scene import Pose, load_scene

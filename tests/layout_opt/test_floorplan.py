@@ -4,7 +4,7 @@ required points are drawn, and a design value at a search bound is flagged."""
 import numpy as np
 
 from layout_opt.design_space import Axis, DesignSpace
-from layout_opt.export import layout_moves
+from layout_opt.report import layout_moves
 from layout_opt.floorplan import floorplan_figure
 from mss.evaluate import evaluate
 from mss.scene import load_scene
