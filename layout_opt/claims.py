@@ -21,7 +21,8 @@ HEARTBEAT_S = 15.0
 TABLE = "mss_layout_claims"
 
 
-def _process_alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether process `pid` of this host exists (another user's counts as alive)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -82,7 +83,7 @@ class Claims:
 
     def _stale(self, owner: str, beat: float) -> bool:
         host, pid, _ = owner.rsplit(":", 2)
-        if host == self.host and not _process_alive(int(pid)):
+        if host == self.host and not process_alive(int(pid)):
             return True
         return time.time() - beat > STALE_AFTER_S
 

@@ -48,6 +48,7 @@ from mss.evaluate import Evaluator, FeasibilityMaps, check_points
 from mss.maps import map_mesh
 from mss.scene import Scene
 
+from .claims import process_alive
 from .colours import (
     CABLE_COLOURS,
     FEASIBLE_COLOUR,
@@ -391,13 +392,11 @@ def _remove_dead_partials(path: Path) -> None:
     """Remove the partial files of `path` left by recorders that were killed (their process is gone)."""
     for partial in path.parent.glob(f".{path.name}.partial-*"):
         try:
-            os.kill(int(partial.name.rsplit("-", 1)[1]), 0)
+            pid = int(partial.name.rsplit("-", 1)[1])
         except ValueError:
             continue  # not one of ours
-        except ProcessLookupError:
+        if not process_alive(pid):
             partial.unlink(missing_ok=True)
-        except PermissionError:
-            pass  # alive, another user's
 
 
 def record_scene(path, scene: Scene, maps: FeasibilityMaps | None = None) -> dict:
