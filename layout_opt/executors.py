@@ -18,6 +18,7 @@ from mss.evaluate import Evaluator
 
 from .errors import WorkersLost
 from .objective import assess
+from .run_settings import EXECUTORS
 
 _worker_context = None  # (space, experiment, evaluator) of this worker process
 POOL_RESTARTS = 3  # new pools after a worker died, per batch of candidates, before giving up
@@ -95,7 +96,6 @@ class PoolExecutor:
         self.pool.shutdown(wait=True, cancel_futures=True)
 
 
-EXECUTORS = ("local", "dask")
 
 
 def make_executor(space, experiment, workers: int, executor: str = "local", scheduler: str | None = None):

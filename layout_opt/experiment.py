@@ -14,6 +14,7 @@ from mss.validation import FileModel, Real, read_yaml_mapping, validate
 
 from .design_space import DesignSpace
 from .required_paths import PathRequirement, RequiredPath, load_required_paths
+from .run_settings import METHODS
 
 Bound = Real | tuple[Real, Real]  # a range [low, high], or a bare number that fixes the axis
 
@@ -100,7 +101,7 @@ class Objective(FileModel):
 
 
 class Optimiser(FileModel):
-    method: Literal["auto", "cmaes", "exhaustive", "refine", "motpe", "nsga2"] = "auto"  # with objective.trade_off, auto means motpe
+    method: Literal[METHODS] = "auto"  # with objective.trade_off, auto means motpe
     budget: Annotated[int, Field(strict=True, ge=1)] = 300
     seed: Annotated[int, Field(strict=True, ge=0)] = 0
     workers: Annotated[int, Field(strict=True, ge=1)] = 1

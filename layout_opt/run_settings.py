@@ -6,6 +6,11 @@ that is no run refused) without importing Optuna or the evaluator.
 
 from dataclasses import dataclass
 
+# The names a run's settings may take, listed once (the experiment file, the flags and the
+# registries `layout_opt.optimisers.OPTIMISERS` and `make_executor` check against these).
+METHODS = ("auto", "cmaes", "exhaustive", "refine", "motpe", "nsga2")
+EXECUTORS = ("local", "dask")
+
 
 @dataclass(frozen=True)
 class RunSettings:

@@ -7,6 +7,7 @@ from rich.console import Console
 from mss.grid import DEFAULT_MAX_POINTS
 
 from ..errors import UsageError
+from ..run_settings import EXECUTORS, METHODS
 from .outcome import add_json_flag
 
 
@@ -17,10 +18,10 @@ def register(sub):
     p.add_argument("--budget", type=int, help="evaluated layouts, baseline included (overrides the file)")
     p.add_argument("--workers", type=int, help="worker processes (overrides the file)")
     p.add_argument("--seed", type=int, help="random seed (overrides the file)")
-    p.add_argument("--method", choices=("auto", "cmaes", "exhaustive", "refine", "motpe", "nsga2"), help="optimiser (overrides the file; default auto; with objective.trade_off, auto means motpe)")
+    p.add_argument("--method", choices=METHODS, help="optimiser (overrides the file; default auto; with objective.trade_off, auto means motpe)")
     p.add_argument("--resume", action="store_true", help="continue the run in RUN_DIR (or start it if missing)")
     p.add_argument("--no-record", action="store_true", help="do not write RUN_DIR/recording.rrd (the rerun review recording)")
-    p.add_argument("--executor", choices=("local", "dask"), default="local", help="where candidates run: local processes (default) or a Dask cluster")
+    p.add_argument("--executor", choices=EXECUTORS, default="local", help="where candidates run: local processes (default) or a Dask cluster")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address (tcp://host:8786), or 'local' for a LocalCluster of --workers processes")
     p.add_argument("--storage", metavar="URL", help="journal database (default sqlite:///RUN_DIR/study.db); drivers given the same URL share the run, e.g. postgresql://host/db")
     p.add_argument("--max-points", type=int, default=DEFAULT_MAX_POINTS, help=f"refuse scenes with larger grids (default {DEFAULT_MAX_POINTS:,})")

@@ -12,6 +12,7 @@ from layout_opt.experiment import load_experiment
 from layout_opt.optimisers import OPTIMISERS, Told, make_optimiser
 from layout_opt.optimisers.auto import Plan
 from layout_opt.optimisers.cma_es import CmaEs
+from layout_opt.run_settings import METHODS
 from layout_opt.run import best_candidate
 from tests.layout_opt.conftest import AUTO_EXPERIMENT, write_experiment
 from tests.layout_opt.test_run import outcome, run_in
@@ -105,3 +106,8 @@ def test_a_run_of_auto_is_not_extended_by_a_larger_budget(tmp_path, auto_file, c
     assert main(["optimise", str(auto_file), "--out", str(run_dir), "--budget", "3", "--no-record"]) == 0
     assert main(["optimise", str(auto_file), "--out", str(run_dir), "--budget", "5", "--resume", "--no-record"]) == 2
     assert "auto plans its stages by the budget" in capsys.readouterr().err
+
+
+def test_the_method_names_are_the_optimisers():
+    """The experiment file and --method accept METHODS; each names one optimiser, and each optimiser is named."""
+    assert sorted(METHODS) == sorted(OPTIMISERS)
