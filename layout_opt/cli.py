@@ -9,8 +9,11 @@ Output lines are never wrapped by the program (a log file keeps each message on 
 """
 
 import argparse
+import contextlib
 import json
+import signal
 import sys
+import threading
 import warnings
 
 LOG_WIDTH = 1000  # characters: the console's width when it writes to a file or a pipe
@@ -41,7 +44,38 @@ def _show_warnings(command: str) -> None:
     warnings.showwarning = show
 
 
+@contextlib.contextmanager
+def _noticed_interrupts():
+    """Ctrl-C raises KeyboardInterrupt as usual and is also noted: some libraries (trimesh) catch
+    BaseException around their optional imports and would swallow one that lands there."""
+    noticed = []
+    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        yield noticed
+        return
+
+    def interrupt(signum, frame):
+        noticed.append(signum)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, interrupt)
+    try:
+        yield noticed
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def main(argv=None) -> int:
+    with _noticed_interrupts() as noticed:
+        status, command, as_json, result = _main(argv)
+    if noticed and status != EXIT_INTERRUPTED:  # a library swallowed it: the user still asked to stop
+        print(f"mss-layout{' ' + command if command else ''}: interrupted", file=sys.stderr)
+        status, result = EXIT_INTERRUPTED, {"error": "interrupted"}
+    if as_json:
+        print(json.dumps({"command": command, "exit_status": status, **result}), flush=True)
+    return status
+
+
+def _main(argv) -> tuple:
     command, as_json = None, False
     try:
         from rich.console import Console
@@ -68,9 +102,7 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"mss-layout{' ' + command if command else ''}: interrupted", file=sys.stderr)
         status, result = EXIT_INTERRUPTED, {"error": "interrupted"}
-    if as_json:
-        print(json.dumps({"command": command, "exit_status": status, **result}), flush=True)
-    return status
+    return status, command, as_json, result
 
 
 def _one_line(error: Exception) -> str:
