@@ -19,6 +19,7 @@ import warnings
 LOG_WIDTH = 1000  # characters: the console's width when it writes to a file or a pipe
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
+SERVES_UNTIL_CTRL_C = ("edit",)  # Ctrl-C is how a server command is stopped: it exits 0
 DESCRIPTION = __doc__.splitlines()[0]
 
 
@@ -67,7 +68,7 @@ def _noticed_interrupts():
 def main(argv=None) -> int:
     with _noticed_interrupts() as noticed:
         status, command, as_json, result = _main(argv)
-    if noticed and status != EXIT_INTERRUPTED:  # a library swallowed it: the user still asked to stop
+    if noticed and status != EXIT_INTERRUPTED and command not in SERVES_UNTIL_CTRL_C:  # a library swallowed it
         print(f"mss-layout{' ' + command if command else ''}: interrupted", file=sys.stderr)
         status, result = EXIT_INTERRUPTED, {"error": "interrupted"}
     if as_json:
