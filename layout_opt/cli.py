@@ -69,8 +69,7 @@ def main(argv=None) -> int:
     with _noticed_interrupts() as noticed:
         status, command, as_json, result = _main(argv)
     if noticed and status != EXIT_INTERRUPTED and command not in SERVES_UNTIL_CTRL_C:  # a library swallowed it
-        print(f"mss-layout{' ' + command if command else ''}: interrupted", file=sys.stderr)
-        status, result = EXIT_INTERRUPTED, {"error": "interrupted"}
+        status, result = _interrupted(command)
     if as_json:
         print(json.dumps({"command": command, "exit_status": status, **result}), flush=True)
     return status
@@ -101,9 +100,14 @@ def _main(argv) -> tuple:
             outcome = Outcome(EXIT_BAD_INPUT, {"error": _one_line(error)})
         status, result = outcome if isinstance(outcome, tuple) else (outcome, {})
     except KeyboardInterrupt:
-        print(f"mss-layout{' ' + command if command else ''}: interrupted", file=sys.stderr)
-        status, result = EXIT_INTERRUPTED, {"error": "interrupted"}
+        status, result = _interrupted(command)
     return status, command, as_json, result
+
+
+def _interrupted(command: str | None) -> tuple[int, dict]:
+    """Say that the command was interrupted; its exit status and result."""
+    print(f"mss-layout{' ' + command if command else ''}: interrupted", file=sys.stderr)
+    return EXIT_INTERRUPTED, {"error": "interrupted"}
 
 
 def _one_line(error: Exception) -> str:
