@@ -19,7 +19,7 @@ import numpy as np
 
 from mss.scene import Scene, load_scene
 
-from .errors import UsageError
+from .errors import ComparisonError
 
 FILES = ("comparison.json", "gained_feasible.stl", "lost_feasible.stl", "difference.png")
 
@@ -67,7 +67,7 @@ def read_side(text: str, role: str) -> Side:
     elif run_text and id_text.isdigit() and Path(run_text).is_dir():
         run_dir, candidate_id = Path(run_text), int(id_text)
     else:
-        raise UsageError(f"{role}: '{text}' is neither a scene file nor RUN_DIR or RUN_DIR:ID of an optimise run")
+        raise ComparisonError(f"{role}: '{text}' is neither a scene file nor RUN_DIR or RUN_DIR:ID of an optimise run")
     from .export import choose_candidate
     from .run_dir import open_run
 
@@ -77,12 +77,12 @@ def read_side(text: str, role: str) -> Side:
 
 
 def compare(a: Side, b: Side) -> Comparison:
-    """Evaluate both sides; refused (UsageError) unless they share the workspace grid."""
+    """Evaluate both sides; refused (ComparisonError) unless they share the workspace grid."""
     from mss.evaluate import evaluate
 
     grids = [(tuple(s.scene.workspace.min), tuple(s.scene.workspace.max), tuple(s.scene.workspace.spacing)) for s in (a, b)]
     if grids[0] != grids[1]:
-        raise UsageError(
+        raise ComparisonError(
             f"{b.given}: workspace (min, max, spacing) {grids[1]} differs from {a.given}'s {grids[0]}; "
             "compare needs both on the same grid: give them the same workspace"
         )

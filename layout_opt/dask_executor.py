@@ -20,7 +20,7 @@ from distributed.comm.core import CommClosedError
 
 from mss.evaluate import Evaluator
 
-from .errors import UsageError, WorkersLost
+from .errors import SchedulerError, WorkersLost
 from .executors import assess_candidate
 
 PLUGIN_NAME = "mss-layout-run"
@@ -71,7 +71,7 @@ class DaskExecutor:
             else:
                 self.client = Client(scheduler, timeout="5s")
         except (OSError, TimeoutError, ValueError, TypeError) as error:
-            raise UsageError(f"--scheduler: cannot reach the Dask scheduler '{scheduler}' ({error}); start one with 'dask scheduler'") from None
+            raise SchedulerError(f"--scheduler: cannot reach the Dask scheduler '{scheduler}' ({error}); start one with 'dask scheduler'") from None
         self.client.register_plugin(RunContextPlugin(space, experiment), name=PLUGIN_NAME)
         self.token = uuid.uuid4().hex[:8]
 

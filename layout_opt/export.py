@@ -35,7 +35,7 @@ from mss.safe_maps import safe_maps
 from mss.scene import Scene, load_scene, save_scene
 from mss.urdf import build_urdf
 
-from .errors import UsageError
+from .errors import CandidateError, OutputFolderError
 from .evaluation_files import json_bytes, summary, write_maps
 from .floorplan import floorplan_png
 from .front_plot import front_png
@@ -57,18 +57,18 @@ def choose_candidate(view: RunView, candidate_id: int | None) -> Candidate:
     hint = f"the best is candidate {best.id}" if best is not None else "no candidate of this run met the constraints"
     if candidate_id is None:
         if best is None:
-            raise UsageError(f"{view.run_dir}: no candidate met the constraints, so there is no best to export; name one with --candidate")
+            raise CandidateError(f"{view.run_dir}: no candidate met the constraints, so there is no best to export; name one with --candidate")
         return best
     if not 0 <= candidate_id < len(view.candidates):
         last = len(view.candidates) - 1
         known = f"ids 0-{last}" if last >= 0 else "no candidates yet"
-        raise UsageError(f"--candidate {candidate_id}: no such candidate in {view.run_dir} ({known}; {hint})")
+        raise CandidateError(f"--candidate {candidate_id}: no such candidate in {view.run_dir} ({known}; {hint})")
     candidate = view.candidates[candidate_id]
     status = candidate.status
     if status == "pending":
-        raise UsageError(f"--candidate {candidate_id}: not evaluated yet (the run stopped before it); resume the run, or export another ({hint})")
+        raise CandidateError(f"--candidate {candidate_id}: not evaluated yet (the run stopped before it); resume the run, or export another ({hint})")
     if status.startswith("rejected:"):
-        raise UsageError(
+        raise CandidateError(
             f"--candidate {candidate_id}: rejected before evaluation (breaks the {status.split(':', 1)[1]} constraint by "
             f"{candidate.violation:.3f} m), so it has no maps; export an evaluated candidate ({hint})"
         )
@@ -76,7 +76,7 @@ def choose_candidate(view: RunView, candidate_id: int | None) -> Candidate:
         what = status.split(":", 1)[1]
         reason = "its required_feasible points are not feasible" if what == "required_feasible" else candidate.detail or f"it breaks the {what} constraint"
         extra = " (for the lab as it is, run `mss-layout evaluate` on the scene)" if candidate.id == 0 else ""
-        raise UsageError(f"--candidate {candidate_id}: evaluated but not a solution ({status}: {reason}); export a candidate with status ok ({hint}){extra}")
+        raise CandidateError(f"--candidate {candidate_id}: evaluated but not a solution ({status}: {reason}); export a candidate with status ok ({hint}){extra}")
     return candidate
 
 
@@ -84,19 +84,19 @@ def check_out_folder(out: Path) -> list[str]:
     """Refuse an unusable --out; return the files a previous export listed there (relative paths)."""
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise UsageError(f"--out: '{out}' exists and is not a folder; choose another path")
+        raise OutputFolderError(f"--out: '{out}' exists and is not a folder; choose another path")
     check_creatable(out)
     if not out.is_dir() or not any(out.iterdir()):
         return []
     manifest = out / MANIFEST
     if not manifest.is_file():
-        raise UsageError(f"--out: '{out}' is not empty and holds no export bundle ({MANIFEST}); choose a new or empty folder")
+        raise OutputFolderError(f"--out: '{out}' is not empty and holds no export bundle ({MANIFEST}); choose a new or empty folder")
     try:
         files = json.loads(manifest.read_text())["files"]
         if not all(isinstance(f, str) for f in files):
             raise TypeError("files must be strings")
     except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as error:
-        raise UsageError(f"--out: {manifest}: corrupted ({error}); remove it, or choose a new folder") from None
+        raise OutputFolderError(f"--out: {manifest}: corrupted ({error}); remove it, or choose a new folder") from None
     return [f for f in files if _is_bundle_path(f)]
 
 

@@ -20,7 +20,7 @@ from mss.grid import DEFAULT_MAX_POINTS, check_grid_size
 
 from . import run_dir as files
 from .commands.outcome import Outcome
-from .errors import NoAdmissibleLayout, RunDirError, UsageError
+from .errors import NoAdmissibleLayout, RunDirError, RunSettingsError, SchedulerError
 from .experiment import ExperimentError, load_experiment
 from .progress import Counter
 from .run_settings import RunSettings
@@ -39,7 +39,7 @@ def check_settings(settings: RunSettings, overrides: dict, experiment_path: Path
 
     def refuse(key: str, problem: str, fix: str):
         where = f"--{key} {overrides[key]}" if key in overrides else f"{experiment_path}: optimiser.{key}"
-        raise UsageError(f"{where}: {problem} ({fix})")
+        raise RunSettingsError(f"{where}: {problem} ({fix})")
 
     cores = os.cpu_count() or 1
     if settings.workers > WORKERS_PER_CORE * cores:
@@ -60,7 +60,7 @@ def check_settings(settings: RunSettings, overrides: dict, experiment_path: Path
             if scheme in ("tcp", "tls", "ws", "wss"):
                 parse_host_port(location)
         except (ValueError, TypeError) as error:
-            raise UsageError(f"--scheduler '{settings.scheduler}': not a scheduler address ({error}); give tcp://HOST:PORT or 'local'") from None
+            raise SchedulerError(f"--scheduler '{settings.scheduler}': not a scheduler address ({error}); give tcp://HOST:PORT or 'local'") from None
 
 
 def resumed_settings(run_dir: Path, info: dict, file_settings: RunSettings, overrides: dict, storage: str | None, console: Console):
@@ -78,7 +78,7 @@ def resumed_settings(run_dir: Path, info: dict, file_settings: RunSettings, over
             console.print(f"extending the run in {run_dir}: budget {old} -> {value}")
             settings = dataclasses.replace(settings, budget=value)
         else:
-            raise UsageError(
+            raise RunSettingsError(
                 f"--{key} {value}: the run in {run_dir} was made with {key} {old} ({files.RUN_INFO}); "
                 f"resume without --{key} (or with --{key} {old}), or start a new RUN_DIR"
                 + (" (a larger --budget extends it)" if key == "budget" and not OPTIMISERS[stored.method].plans_by_budget else "")
@@ -90,7 +90,7 @@ def resumed_settings(run_dir: Path, info: dict, file_settings: RunSettings, over
         console.print(f"resuming with the run's settings ({kept}), not the file's ({', '.join(ignored)})")
     stored_storage = info.get("storage")
     if storage is not None and storage != stored_storage:
-        raise UsageError(
+        raise RunSettingsError(
             f"--storage {storage}: the run in {run_dir} journals to {stored_storage or 'RUN_DIR/study.db'} ({files.RUN_INFO}); "
             "resume without --storage, or start a new RUN_DIR"
         )

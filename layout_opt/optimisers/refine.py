@@ -20,7 +20,7 @@ import numpy as np
 
 from mss.evaluate import evaluate
 
-from ..errors import UsageError
+from ..errors import SearchSpaceError
 from .base import Optimiser, Told
 
 TRUST_RADII = (0.05, 0.1, 0.2, 0.4)  # unit-cube half widths of the boxes IPOPT may move in
@@ -61,7 +61,7 @@ class Refine(Optimiser):
         super().__init__(space, seed, budget)
         self.moving = [k for k, axis in enumerate(space.axes) if axis.group == "pulleys"]
         if not self.moving:
-            raise UsageError("optimiser refine moves pulleys only: give at least one range under search.pulleys")
+            raise SearchSpaceError("optimiser refine moves pulleys only: give at least one range under search.pulleys")
 
     def propose(self, generation: int, history: list[Told]) -> list[np.ndarray]:
         ok = [c for c in history if c.status == "ok"]
