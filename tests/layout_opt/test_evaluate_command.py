@@ -11,7 +11,9 @@ import trimesh
 import yaml
 
 from layout_opt.cli import main
-from tests.helpers import scene_dict, write_scene
+from mss.exact_map import exact_collision_map
+from mss.scene import save_scene
+from tests.helpers import exact_map_scene, l_shape, scene_dict, write_scene
 
 MAP_STEMS = ["collision_map", "force_map", "infeasible_map"]
 
@@ -118,3 +120,27 @@ def test_urdf_command(tmp_path, scene_file):
     assert "<robot" in (tmp_path / "mss.urdf").read_text()
     assert main(["urdf", str(tmp_path / "missing.yaml"), "-o", str(tmp_path / "x.urdf")]) == 2
     assert not (tmp_path / "x.urdf").exists()
+
+
+def test_evaluate_writes_the_exact_collision_map(tmp_path, capsys):
+    """--collision-map exact (the map itself: tests/mss/test_exact_map.py)."""
+    l_shape().export(tmp_path / "l_shape.stl")
+    scene = exact_map_scene(tmp_path / "l_shape.stl", spacing=0.2)
+    scene_file = tmp_path / "scene.yaml"
+    save_scene(scene, scene_file)
+    out = tmp_path / "out"
+    assert main(["evaluate", str(scene_file), "--out", str(out), "--collision-map", "exact", "--maps", "grid"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    keys = list(summary)
+    assert keys[keys.index("volume_m3") + 1] == "exact_volume_m3"
+    exact = exact_collision_map(scene, workers=1)
+    assert summary["exact_volume_m3"]["collision_infeasible"] == pytest.approx(exact.volume, rel=1e-12)
+    at_d, at_e = (trimesh.load_mesh(out / f"collision_map{s}.stl") for s in ("", "_E"))
+    assert at_d.is_watertight and at_e.is_watertight
+    assert at_d.volume == pytest.approx(exact.volume, rel=1e-7)
+    np.testing.assert_allclose(at_e.bounds, at_d.bounds - [0, 0, scene.mss.coupling_offset], atol=1e-5)
+    assert "exact collision map" in capsys.readouterr().out
+    # grid is the default; --inflate applies to grid maps only
+    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "grid"), "--maps", "grid"]) == 0
+    assert "exact_volume_m3" not in json.loads((tmp_path / "grid" / "summary.json").read_text())
+    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "x"), "--collision-map", "exact", "--inflate", "0.1", "--maps", "grid"]) == 2

@@ -10,54 +10,18 @@ from hypothesis import strategies as st
 
 from mss.collision import collisions, collisions_reference, obstacle_collisions
 from mss.collision import combine_obstacle_parts
-from mss.scene import MSS, Obstacle, Pose, Pulley, Scene, Workspace
+from mss.scene import Obstacle, Pose
+from tests.helpers import assert_same_fields, make_mss, make_scene
 
-CABLE_D, PLATFORM_D = 0.02, 0.05
-R = CABLE_D / 2
+R = 0.01  # cable radius of make_mss
 FAR_PULLEYS = [(5.0, -5.0, 3.0), (5.0, 5.0, 3.0)]  # their cables stay far from the hand-case boxes
-
-
-def make_mss(pulleys, cable_d=CABLE_D, platform_d=PLATFORM_D, offset=0.35, coupling_d=None) -> MSS:
-    return MSS(
-        pulleys=[Pulley(name=f"p{i}", position=tuple(map(float, p))) for i, p in enumerate(pulleys)],
-        cable_diameter=cable_d,
-        platform_diameter=platform_d,
-        coupling_offset=offset,
-        tension_limits=(50.0, 800.0),
-        suspension_force=500.0,
-        coupling_diameter=coupling_d,
-    )
-
-
-def make_scene(mss, obstacles) -> Scene:
-    workspace = Workspace(min=(0.0, 0.0, 0.0), max=(1.0, 1.0, 1.0), spacing=(0.5, 0.5, 0.5))
-    return Scene(name="collision-test", mss=mss, workspace=workspace, obstacles=obstacles)
 
 
 def both(scene, points):
     """Fast and reference results, after checking that they agree exactly."""
-    fast, reference = collisions(scene, points), collisions_reference(scene, points)
-    for name in fast._fields:
-        np.testing.assert_array_equal(getattr(fast, name), getattr(reference, name), err_msg=name)
+    fast = collisions(scene, points)
+    assert_same_fields(fast, collisions_reference(scene, points))
     return fast
-
-
-@pytest.fixture(scope="module")
-def mesh_files(tmp_path_factory):
-    """STL files: a unit box, an icosphere of radius 0.5, a non-convex union of two boxes."""
-    folder = tmp_path_factory.mktemp("meshes")
-    files = {}
-    box = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
-    ico = trimesh.creation.icosphere(subdivisions=2, radius=0.5)
-    first = trimesh.creation.box(extents=(1.0, 0.4, 0.4))
-    second = trimesh.creation.box(extents=(0.4, 0.4, 1.0))
-    second.apply_translation((0.3, 0.0, 0.3))
-    union = trimesh.boolean.union([first, second], engine="manifold")
-    assert union.is_watertight and abs(union.volume - 0.256) < 1e-6
-    for name, mesh in (("box", box), ("ico", ico), ("union", union)):
-        files[name] = folder / f"{name}.stl"
-        mesh.export(files[name])
-    return files
 
 
 def face_box(kind, mesh_files, centre, extents, yaw=0.0, name="box"):
@@ -135,11 +99,11 @@ def test_segment_along_a_big_mesh_face_is_caught(mesh_files):
     high = [(3.0, -1.0, 3.0), (3.0, 1.0, 3.0)]
     for gap, part in ((-0.002, 0), (0.002, -1)):  # cable 0 from D up to a pulley beside the face
         x = 0.5 + 0.02 + gap
-        mss = make_mss([(x, -0.3, 0.65), *high], cable_d=0.04, platform_d=0.01)
+        mss = make_mss([(x, -0.3, 0.65), *high], cable_diameter=0.04, platform_diameter=0.01)
         assert both(make_scene(mss, [cube]), np.array([[x, -0.3, 0.1]])).blocking_part.tolist() == [part]
     for gap, part in ((-0.002, 4), (0.002, -1)):  # the rod (diameter 60 mm) hangs beside the face
         x = 0.5 + 0.03 + gap
-        mss = make_mss([(3.0, 0.0, 3.0), *high], platform_d=0.01, coupling_d=0.06)
+        mss = make_mss([(3.0, 0.0, 3.0), *high], platform_diameter=0.01, coupling_diameter=0.06)
         assert both(make_scene(mss, [cube]), np.array([[x, -0.3, 0.5]])).blocking_part.tolist() == [part]
 
 
@@ -148,7 +112,7 @@ def test_coupling_rod_hits_a_table_below_only_when_it_has_a_diameter():
     table = Obstacle(name="table", box=(1.0, 1.0, 0.8), pose=Pose(xyz=(0.0, 0.0, 0.4)))
     pulleys = [(-1.0, -1.0, 3.0), (1.0, -1.0, 3.0), (0.0, 1.0, 3.0)]
     d = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.2]])
-    with_rod = both(make_scene(make_mss(pulleys, coupling_d=0.04), [table]), d)
+    with_rod = both(make_scene(make_mss(pulleys, coupling_diameter=0.04), [table]), d)
     assert with_rod.blocking_part.tolist() == [len(pulleys) + 1, -1]
     without_rod = both(make_scene(make_mss(pulleys), [table]), d)
     assert without_rod.collision_free.tolist() == [True, True]
@@ -205,7 +169,7 @@ def random_scene_and_points(draw, mesh_files):
     cable_d = draw(st.floats(0.01, 0.04))
     platform_d = draw(st.floats(cable_d, 0.1))
     coupling_d = draw(st.one_of(st.none(), st.floats(0.02, 0.06)))
-    mss = make_mss(pulleys, cable_d, platform_d, draw(st.floats(0.2, 0.5)), coupling_d)
+    mss = make_mss(pulleys, cable_diameter=cable_d, platform_diameter=platform_d, coupling_offset=draw(st.floats(0.2, 0.5)), coupling_diameter=coupling_d)
     obstacles = [random_obstacle(draw, j, mesh_files) for j in range(draw(st.integers(1, 3)))]
     rng = np.random.default_rng(draw(st.integers(0, 2**31)))
     points = [rng.uniform((0.0, 0.0, 0.2), (4.0, 4.0, 2.8), size=(150, 3))]
@@ -253,7 +217,7 @@ def test_fast_agrees_with_reference_away_from_contact_boundaries(data, mesh_file
 
 
 def test_collisions_combine_obstacle_collisions_and_a_move_changes_one_column(mesh_files):
-    mss = make_mss([(-0.5, -0.5, 3.5), (6.0, -0.5, 3.5), (6.0, 5.5, 3.5), (-0.5, 5.5, 3.5)], coupling_d=0.04)
+    mss = make_mss([(-0.5, -0.5, 3.5), (6.0, -0.5, 3.5), (6.0, 5.5, 3.5), (-0.5, 5.5, 3.5)], coupling_diameter=0.04)
     obstacles = [
         Obstacle(name="table", box=(1.2, 0.8, 0.9), pose=Pose(xyz=(1.0, 4.2, 0.45), rpy=(0.0, 0.0, 0.3))),
         Obstacle(name="satellite", mesh=mesh_files["union"], scale=1.5, pose=Pose(xyz=(3.0, 2.5, 1.0))),

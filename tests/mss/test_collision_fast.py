@@ -16,39 +16,8 @@ from mss.collision.culling import point_blocks
 from mss.collision.mesh_structures import SIDE_INSIDE, SIDE_NEAR, shell_prisms, side
 from mss.meshes import load_mesh_body
 from mss.shapes import Box, MeshShape
-from mss.scene import MSS, Obstacle, Pose, Pulley, Scene, Workspace
-
-
-def make_scene(pulleys, obstacles, cable_d=0.02, platform_d=0.05, coupling_d=None) -> Scene:
-    mss = MSS(
-        pulleys=[Pulley(name=f"p{i}", position=tuple(map(float, p))) for i, p in enumerate(pulleys)],
-        cable_diameter=cable_d, platform_diameter=platform_d, coupling_offset=0.35,
-        tension_limits=(50.0, 800.0), suspension_force=500.0, coupling_diameter=coupling_d,
-    )
-    workspace = Workspace(min=(0.0, 0.0, 0.0), max=(1.0, 1.0, 1.0), spacing=(0.5, 0.5, 0.5))
-    return Scene(name="fast-collision-test", mss=mss, workspace=workspace, obstacles=obstacles)
-
-
-def assert_same(first, second):
-    for name in first._fields:
-        np.testing.assert_array_equal(getattr(first, name), getattr(second, name), err_msg=name)
-
-
-@pytest.fixture(scope="module")
-def cube_file(tmp_path_factory):
-    path = tmp_path_factory.mktemp("meshes") / "cube.stl"
-    trimesh.creation.box(extents=(1.0, 1.0, 1.0)).export(path)
-    return path
-
-
-@pytest.fixture(scope="module")
-def union_file(tmp_path_factory):
-    first = trimesh.creation.box(extents=(1.0, 0.4, 0.4))
-    second = trimesh.creation.box(extents=(0.4, 0.4, 1.0))
-    second.apply_translation((0.3, 0.0, 0.3))
-    path = tmp_path_factory.mktemp("meshes") / "union.stl"
-    trimesh.boolean.union([first, second], engine="manifold").export(path)
-    return path
+from mss.scene import Obstacle, Pose
+from tests.helpers import assert_same_fields, make_mss, make_scene
 
 
 @pytest.fixture
@@ -83,14 +52,14 @@ def test_blocks_partition_the_points_and_hold_them_within_their_radius(seed, n, 
     assert np.array_equal(np.sort(blocks.points(chosen)), expected)
 
 
-def test_writable_points_are_not_cached_under_their_identity(cube_file):
+def test_writable_points_are_not_cached_under_their_identity(mesh_files):
     """A writable array changed in place between two calls gives the fresh result."""
-    cube = Obstacle(name="cube", mesh=cube_file, pose=Pose(xyz=(0.5, 0.5, 0.5)))
-    scene = make_scene([(-1.0, -1.0, 3.0), (2.0, -1.0, 3.0), (0.5, 2.0, 3.0)], [cube])
+    cube = Obstacle(name="cube", mesh=mesh_files["box"], pose=Pose(xyz=(0.5, 0.5, 0.5)))
+    scene = make_scene(make_mss([(-1.0, -1.0, 3.0), (2.0, -1.0, 3.0), (0.5, 2.0, 3.0)]), [cube])
     points = np.random.default_rng(1).uniform(-0.5, 1.5, size=(400, 3))
     collisions(scene, points)
     points += 0.3
-    assert_same(collisions(scene, points), collisions(scene, points.copy()))
+    assert_same_fields(collisions(scene, points), collisions(scene, points.copy()))
 
 
 # --- combining the obstacles' columns --------------------------------------------------------
@@ -101,7 +70,7 @@ def test_writable_points_are_not_cached_under_their_identity(cube_file):
 def test_combine_columns_equals_the_reference_combine(seed, n, n_obstacles):
     table = np.random.default_rng(seed).integers(-1, 6, size=(n, n_obstacles))
     table[table > 2] = -1  # mostly free
-    assert_same(combine_columns(list(table.T), n), combine_obstacle_parts(table))
+    assert_same_fields(combine_columns(list(table.T), n), combine_obstacle_parts(table))
 
 
 # --- segment-box distance ----------------------------------------------------------------------
@@ -129,8 +98,9 @@ def test_segment_box_distance_is_the_minimum_over_the_segment(seed):
 # --- inside/outside voxel sides ------------------------------------------------------------------
 
 
-def test_sides_agree_with_contains_away_from_the_surface(union_file):
-    shape = MeshShape(load_mesh_body(union_file, 1.3, union_file, "mesh"), union_file, 1.3)
+def test_sides_agree_with_contains_away_from_the_surface(mesh_files):
+    union = mesh_files["union"]
+    shape = MeshShape(load_mesh_body(union, 1.3, union, "mesh"), union, 1.3)
     mesh = shape.mesh
     points = np.random.default_rng(4).uniform(mesh.bounds[0] - 0.2, mesh.bounds[1] + 0.2, size=(4000, 3))
     sides = side(shape, 0.03, points.T)
@@ -146,46 +116,46 @@ def test_sides_agree_with_contains_away_from_the_surface(union_file):
 # --- cases the rays settle without FCL ---------------------------------------------------------
 
 
-def test_d_on_a_mesh_face_collides_with_cable_0_without_fcl(cube_file, no_fcl):
+def test_d_on_a_mesh_face_collides_with_cable_0_without_fcl(mesh_files, no_fcl):
     """Grid points exactly on the faces of a mesh cube: the cable touches the obstacle at D."""
-    cube = Obstacle(name="cube", mesh=cube_file, pose=Pose(xyz=(0.0, 0.0, 0.5)))
+    cube = Obstacle(name="cube", mesh=mesh_files["box"], pose=Pose(xyz=(0.0, 0.0, 0.5)))
     pulleys = [(-2.0, -2.0, 3.0), (2.0, -2.0, 3.0), (0.0, 2.5, 3.0)]
     on_faces = np.array([[0.5, 0.1, 0.5], [-0.5, -0.2, 0.3], [0.1, 0.5, 0.9], [0.2, -0.3, 1.0], [0.5, 0.5, 1.0]])
-    scene = make_scene(pulleys, [cube])
+    scene = make_scene(make_mss(pulleys), [cube])
     result = collisions(scene, on_faces)
     assert (result.blocking_part == 0).all()
 
 
-def test_cables_cutting_into_a_mesh_edge_need_no_fcl(cube_file, monkeypatch):
+def test_cables_cutting_into_a_mesh_edge_need_no_fcl(mesh_files, monkeypatch):
     """Cable 0 runs vertically past the edge x = y = 0.5 of a mesh cube, with its axis at
     distance r (1 - depth) from the edge: cutting in by 35% or 60% of r is settled by the
     generator lines (no FCL; at a right-angle edge they need more than 29%), by 5% it goes to
     FCL; the verdicts equal the reference's."""
     r = 0.01
-    cube = Obstacle(name="cube", mesh=cube_file, pose=Pose(xyz=(0.0, 0.0, 1.5)))
+    cube = Obstacle(name="cube", mesh=mesh_files["box"], pose=Pose(xyz=(0.0, 0.0, 1.5)))
     asked = []
     original = ObstacleChecker.fcl_decide
     monkeypatch.setattr(ObstacleChecker, "fcl_decide", lambda self, part, rows: asked.append(len(rows)) or original(self, part, rows))
     for depth in (0.05, 0.35, 0.6):
         offset = 0.5 + r * (1 - depth) / math.sqrt(2.0)
         pulleys = [(offset, offset, 3.0), (-3.0, -3.0, 3.0), (-3.0, 3.0, 3.0)]
-        scene = make_scene(pulleys, [cube], platform_d=0.02)
+        scene = make_scene(make_mss(pulleys, platform_diameter=0.02), [cube])
         d = np.array([[offset, offset, 0.4]])
         result = collisions(scene, d)
-        assert_same(result, collisions_reference(scene, d))
+        assert_same_fields(result, collisions_reference(scene, d))
         assert result.blocking_part.tolist() == [0]
         assert sum(asked) == (1 if depth < 0.29 else 0), depth
         asked.clear()
 
 
-def test_a_pulley_inside_a_mesh_caps_every_point_at_its_cable(cube_file):
+def test_a_pulley_inside_a_mesh_caps_every_point_at_its_cable(mesh_files):
     """Pulley 1 inside a mesh box: every D collides, cable 1 unless cable 0 or D inside."""
-    box = Obstacle(name="box", mesh=cube_file, scale=0.4, pose=Pose(xyz=(3.0, 0.0, 3.0)))
-    scene = make_scene([(0.0, 0.0, 3.0), (3.0, 0.0, 3.0), (0.0, 3.0, 3.0)], [box])
+    box = Obstacle(name="box", mesh=mesh_files["box"], scale=0.4, pose=Pose(xyz=(3.0, 0.0, 3.0)))
+    scene = make_scene(make_mss([(0.0, 0.0, 3.0), (3.0, 0.0, 3.0), (0.0, 3.0, 3.0)]), [box])
     points = np.vstack([np.random.default_rng(2).uniform((0.5, 0.5, 0.5), (3.0, 3.0, 2.0), size=(60, 3)),
                         [[3.0, 0.0, 2.9], [2.9, 0.1, 2.05], [3.3, 0.0, 3.0]]])  # inside; below; cable 0 through
     result = collisions(scene, points)
-    assert_same(result, collisions_reference(scene, points))
+    assert_same_fields(result, collisions_reference(scene, points))
     assert (result.blocking_part <= 1).all() and result.blocked.all()
     assert result.blocking_part[-3] == 0 and result.blocking_part[-1] == 0
 

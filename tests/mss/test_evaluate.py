@@ -6,24 +6,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mss.evaluate import Evaluator, check_points, evaluate
-from mss.scene import MSS, Obstacle, Pose, Scene, Workspace, load_scene
-from tests.helpers import BUNDLED_SCENE
+from mss.scene import Obstacle, Pose, Scene, load_scene
+from tests.helpers import BUNDLED_SCENE, make_mss, make_scene
 
 H, A = 3.0, 2.0  # pulley height and half side of the square [m]
 F_MIN, F_MAX, F_Z = 50.0, 800.0, 500.0
 
 
 def square_scene(obstacles=(), spacing=(1.0, 1.0, 0.01)) -> Scene:
-    pulleys = [{"name": f"p{i}", "position": (x, y, H)} for i, (x, y) in enumerate([(-A, -A), (A, -A), (A, A), (-A, A)], 1)]
-    return Scene(
-        name="square",
-        mss=MSS(
-            pulleys=pulleys, cable_diameter=0.02, platform_diameter=0.05, coupling_offset=0.3,
-            tension_limits=(F_MIN, F_MAX), suspension_force=F_Z,
-        ),
-        workspace=Workspace(min=(-1.0, -1.0, 0.0), max=(1.0, 1.0, 2.99), spacing=spacing),
-        obstacles=list(obstacles),
-    )
+    mss = make_mss([(-A, -A, H), (A, -A, H), (A, A, H), (-A, A, H)], coupling_offset=0.3, tension_limits=(F_MIN, F_MAX), suspension_force=F_Z)
+    return make_scene(mss, obstacles, low=(-1.0, -1.0, 0.0), high=(1.0, 1.0, 2.99), spacing=spacing, name="square")
 
 
 def test_symmetric_square_centre_line_matches_the_closed_form():

@@ -1,51 +1,22 @@
 """The exact collision map: closed and clipped, equal to the FCL reference away from its surface,
-the limit of the grid volumes, exact decomposition of non-convex meshes, and `evaluate --collision-map exact`."""
-
-import json
+the limit of the grid volumes, exact decomposition of non-convex meshes (the command, `evaluate
+--collision-map exact`: tests/layout_opt/test_evaluate_command.py)."""
 
 import manifold3d
 import numpy as np
 import pytest
 import trimesh
 
-from layout_opt.cli import main
 from mss.collision import collisions, collisions_reference
 from mss.convex_decomposition import convex_pieces
 from mss.exact_map import exact_collision_map
 from mss.solids import GROWTH_TOLERANCE, hull, to_manifold
 from mss.grid import workspace_grid
-from mss.scene import MSS, Cylinder, Obstacle, Pose, Pulley, Scene, Sphere, Workspace, save_scene
+from mss.scene import Obstacle, Pose, Sphere
+from tests.helpers import EXACT_BOX, EXACT_PULLEYS, exact_map_scene, l_shape
 
 SURFACE_BAND = 1e-3  # [m] points nearer than this to the map's surface are not compared
-PULLEYS = [(-0.3, -0.3, 2.5), (2.3, -0.3, 2.5), (2.3, 2.3, 2.5), (-0.3, 2.3, 2.5)]
-BOX_MIN, BOX_MAX = (0.0, 0.0, 0.2), (2.0, 2.0, 1.6)
-
-
-def l_shape() -> trimesh.Trimesh:
-    """A non-convex L: the union of two boxes by manifold3d."""
-    first = trimesh.creation.box(extents=(0.8, 0.3, 0.3))
-    second = trimesh.creation.box(extents=(0.3, 0.3, 0.8))
-    second.apply_translation((0.25, 0.0, 0.25))
-    union = trimesh.boolean.union([first, second], engine="manifold")
-    assert union.is_watertight and union.volume == pytest.approx(0.8 * 0.09 + 0.3 * 0.3 * 0.5)
-    return union
-
-
-def make_scene(mesh_path, spacing=0.1, rod=True) -> Scene:
-    mss = MSS(
-        pulleys=[Pulley(name=f"p{i + 1}", position=p) for i, p in enumerate(PULLEYS)],
-        cable_diameter=0.02, platform_diameter=0.06, coupling_offset=0.3,
-        tension_limits=(50.0, 800.0), suspension_force=300.0, coupling_diameter=0.03 if rod else None,
-    )
-    obstacles = [
-        Obstacle(name="l_shape", mesh=mesh_path, pose=Pose(xyz=(0.7, 0.8, 0.5), rpy=(0.2, 0.1, 0.5))),
-        # crosses the workspace boundary x = 2
-        Obstacle(name="edge_box", box=(0.4, 0.4, 0.6), pose=Pose(xyz=(1.95, 1.0, 0.6), rpy=(0.0, 0.0, 0.3))),
-        Obstacle(name="pole", cylinder=Cylinder(radius=0.02, length=1.0), pose=Pose(xyz=(1.4, 1.6, 0.5))),
-        Obstacle(name="ball", sphere=Sphere(radius=0.15), pose=Pose(xyz=(0.5, 1.6, 1.0))),
-    ]
-    workspace = Workspace(min=BOX_MIN, max=BOX_MAX, spacing=(spacing,) * 3)
-    return Scene(name="exact-map-test", mss=mss, workspace=workspace, obstacles=obstacles)
+BOX_MIN, BOX_MAX = EXACT_BOX
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +28,7 @@ def mesh_path(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def scene(mesh_path):
-    return make_scene(mesh_path)
+    return exact_map_scene(mesh_path)
 
 
 @pytest.fixture(scope="module")
@@ -110,7 +81,7 @@ def test_random_points_inside_the_mesh_obstacle_and_behind_it_are_in_the_map(exa
     obstacle = scene.obstacle("l_shape")
     centre = obstacle.world_mesh().centroid
     assert exact.contains(centre[None])[0]
-    pulley = np.array(PULLEYS[0])
+    pulley = np.array(EXACT_PULLEYS[0])
     behind = pulley + 1.3 * (centre - pulley)
     if (behind >= BOX_MIN).all() and (behind <= BOX_MAX).all():
         assert exact.contains(behind[None])[0]
@@ -118,7 +89,7 @@ def test_random_points_inside_the_mesh_obstacle_and_behind_it_are_in_the_map(exa
 
 def test_grid_volume_converges_to_the_exact_volume(mesh_path):
     """|grid volume - exact volume| shrinks as the spacing halves (fast grid path)."""
-    scene = make_scene(mesh_path, rod=False)
+    scene = exact_map_scene(mesh_path, rod=False)
     exact = exact_collision_map(scene, workers=1)
     errors = []
     for spacing in (0.2, 0.1, 0.05, 0.025):
@@ -154,15 +125,15 @@ def test_non_convex_meshes_are_cut_into_exact_convex_pieces():
 
 
 def test_a_pulley_inside_a_grown_obstacle_fills_the_box(mesh_path):
-    scene = make_scene(mesh_path)
-    ball = Obstacle(name="at_pulley", sphere=Sphere(radius=0.1), pose=Pose(xyz=PULLEYS[2]))
+    scene = exact_map_scene(mesh_path)
+    ball = Obstacle(name="at_pulley", sphere=Sphere(radius=0.1), pose=Pose(xyz=EXACT_PULLEYS[2]))
     result = exact_collision_map(scene.model_copy(update={"obstacles": [ball]}), workers=1)
     assert result.pulley_blocked == (2,)
     assert result.volume == pytest.approx(np.prod(np.subtract(BOX_MAX, BOX_MIN)))
 
 
 def test_no_obstacles_give_an_empty_map(mesh_path):
-    result = exact_collision_map(make_scene(mesh_path).model_copy(update={"obstacles": []}), workers=1)
+    result = exact_collision_map(exact_map_scene(mesh_path).model_copy(update={"obstacles": []}), workers=1)
     assert result.volume == 0.0 and len(result.mesh.faces) == 0
     assert not result.contains(np.array([[1.0, 1.0, 1.0]]))[0]
 
@@ -171,25 +142,3 @@ def test_worker_processes_give_the_same_map(scene, exact):
     parallel = exact_collision_map(scene, workers=2)
     assert parallel.volume == exact.volume
     np.testing.assert_array_equal(parallel.mesh.vertices, exact.mesh.vertices)
-
-
-def test_evaluate_command_writes_the_exact_map(tmp_path, mesh_path, capsys):
-    scene = make_scene(mesh_path, spacing=0.2)
-    scene_file = tmp_path / "scene.yaml"
-    save_scene(scene, scene_file)
-    out = tmp_path / "out"
-    assert main(["evaluate", str(scene_file), "--out", str(out), "--collision-map", "exact", "--maps", "grid"]) == 0
-    summary = json.loads((out / "summary.json").read_text())
-    keys = list(summary)
-    assert keys[keys.index("volume_m3") + 1] == "exact_volume_m3"
-    exact = exact_collision_map(scene, workers=1)
-    assert summary["exact_volume_m3"]["collision_infeasible"] == pytest.approx(exact.volume, rel=1e-12)
-    at_d, at_e = (trimesh.load_mesh(out / f"collision_map{s}.stl") for s in ("", "_E"))
-    assert at_d.is_watertight and at_e.is_watertight
-    assert at_d.volume == pytest.approx(exact.volume, rel=1e-7)
-    np.testing.assert_allclose(at_e.bounds, at_d.bounds - [0, 0, scene.mss.coupling_offset], atol=1e-5)
-    assert "exact collision map" in capsys.readouterr().out
-    # grid is the default; --inflate applies to grid maps only
-    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "grid"), "--maps", "grid"]) == 0
-    assert "exact_volume_m3" not in json.loads((tmp_path / "grid" / "summary.json").read_text())
-    assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "x"), "--collision-map", "exact", "--inflate", "0.1", "--maps", "grid"]) == 2

@@ -5,7 +5,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mss.evaluate import evaluate
-from mss.scene import MSS, Cylinder, Obstacle, Pose, Scene, Sphere, Workspace
+from mss.scene import Cylinder, Obstacle, Pose, Scene, Sphere
+from tests.helpers import make_mss, make_scene
 
 # Dyadic coordinates (multiples of 1/8 m) keep every grid point and offset exact in binary, so
 # translated and mirrored scenes see bit-identical relative geometry.
@@ -34,15 +35,10 @@ obstacles = st.lists(
 def scene(obstacle_specs, pulleys=None, f_max=800.0, shift=(0.0, 0.0, 0.0)) -> Scene:
     shift = np.array(shift)
     pulleys = pulleys or [(-0.5, -0.5, 3.5), (4.5, -0.5, 3.5), (4.5, 4.5, 3.5), (-0.5, 4.5, 3.5)]
-    mss = MSS(
-        pulleys=[{"name": f"p{i}", "position": tuple(np.array(p) + shift)} for i, p in enumerate(pulleys)],
-        cable_diameter=0.02, platform_diameter=0.05, coupling_offset=0.35,
-        tension_limits=(50.0, f_max), suspension_force=500.0,
-    )
+    mss = make_mss([np.array(p) + shift for p in pulleys], tension_limits=(50.0, f_max))
     placed = [_obstacle(kind, i, x + shift[0], y + shift[1], yaw, size) for i, (kind, x, y, yaw, size) in enumerate(obstacle_specs)]
     placed = [o.model_copy(update={"pose": Pose(xyz=(o.pose.xyz[0], o.pose.xyz[1], o.pose.xyz[2] + shift[2]), rpy=o.pose.rpy)}) for o in placed]
-    workspace = Workspace(min=tuple(np.array(BOX[0]) + shift), max=tuple(np.array(BOX[1]) + shift), spacing=SPACING)
-    return Scene(name="invariants", mss=mss, workspace=workspace, obstacles=placed)
+    return make_scene(mss, placed, low=np.array(BOX[0]) + shift, high=np.array(BOX[1]) + shift, spacing=SPACING, name="invariants")
 
 
 @settings(max_examples=30, deadline=None)

@@ -1,45 +1,23 @@
 """The continuous path check: moves that sampling passes but the motion fails, soundness against
-dense sampling, the tension certificate, the CSV file and `mss-layout check-path`."""
+dense sampling, the tension certificate and the CSV file (the command: tests/layout_opt/test_check_path_command.py)."""
 
 import numpy as np
 import pytest
 import trimesh
 
-from layout_opt.cli import main
 from mss.collision import collisions_reference
 from mss.errors import MssError
 from mss.evaluate import check_points
 from mss.kinematics import cable_geometry
 from mss.path_check import certified_radius, check_path
 from mss.path_file import PathFileError, read_path_csv
-from mss.scene import MSS, Cylinder, Obstacle, Pose, Pulley, Scene, Workspace, save_scene
+from mss.scene import Cylinder, Obstacle, Pose
 from mss.tension import tension_margin
-
-PULLEYS = [(0.0, 0.0, 3.0), (4.0, 0.0, 3.0), (4.0, 4.0, 3.0), (0.0, 4.0, 3.0)]
-D1, D2 = np.array([2.6, 1.6, 1.2]), np.array([1.6, 2.6, 1.2])
-# a thin pole inside the triangle cable p1 sweeps from D1 to D2, away from both end positions
-POLE_CENTRE = np.array(PULLEYS[0]) + 0.6 * ((D1 + D2) / 2 - np.array(PULLEYS[0]))
-
-
-def make_mss(coupling_diameter=None, length_limits=None) -> MSS:
-    return MSS(
-        pulleys=[Pulley(name=f"p{i + 1}", position=p) for i, p in enumerate(PULLEYS)],
-        cable_diameter=0.01, platform_diameter=0.05, coupling_offset=0.3,
-        tension_limits=(20.0, 800.0), suspension_force=300.0,
-        coupling_diameter=coupling_diameter, cable_length_limits=length_limits,
-    )
-
-
-def make_scene(obstacles, **mss_options) -> Scene:
-    workspace = Workspace(min=(0.5, 0.5, 0.5), max=(3.5, 3.5, 2.5), spacing=(0.5, 0.5, 0.5))
-    return Scene(name="path-test", mss=make_mss(**mss_options), workspace=workspace, obstacles=list(obstacles))
-
-
-POLE = Obstacle(name="pole", cylinder=Cylinder(radius=0.01, length=0.6), pose=Pose(xyz=tuple(POLE_CENTRE)))
+from tests.helpers import D1, D2, POLE, path_scene, write_file
 
 
 def test_a_cable_sweeping_through_a_thin_pole_between_feasible_samples_is_caught():
-    scene = make_scene([POLE])
+    scene = path_scene([POLE])
     samples = check_points(scene, np.array([D1, D2]))
     assert samples.feasible.all()  # the pointwise check passes both rows of the path
     result = check_path(scene, np.array([D1, D2]))
@@ -52,7 +30,7 @@ def test_a_cable_sweeping_through_a_thin_pole_between_feasible_samples_is_caught
 
 
 def test_a_clear_path_is_feasible_and_dense_sampling_agrees():
-    scene = make_scene([POLE])
+    scene = path_scene([POLE])
     path = np.array([[1.0, 1.0, 1.0], [3.0, 1.0, 1.5], [3.0, 3.0, 2.0]])
     result = check_path(scene, path)
     assert result.feasible and result.moves == 2 and result.problems == ()
@@ -64,7 +42,7 @@ def test_a_clear_path_is_feasible_and_dense_sampling_agrees():
 def test_random_moves_agree_with_dense_sampling():
     """Feasible by the check -> every dense sample feasible; a dense sample that fails -> infeasible."""
     box = Obstacle(name="crate", box=(0.6, 0.5, 0.8), pose=Pose(xyz=(2.2, 2.0, 0.9), rpy=(0.0, 0.0, 0.4)))
-    scene = make_scene([POLE, box])
+    scene = path_scene([POLE, box])
     rng = np.random.default_rng(3)
     verdicts = {True: 0, False: 0}
     for _ in range(60):
@@ -81,7 +59,7 @@ def test_random_moves_agree_with_dense_sampling():
 
 
 def test_a_move_out_of_the_force_feasible_workspace_names_the_cable_and_the_place():
-    scene = make_scene([])
+    scene = path_scene([])
     start, end = np.array([2.0, 2.0, 1.0]), np.array([0.05, 2.0, 1.0])
     result = check_path(scene, np.array([start, end]))
     problem = result.first_problem
@@ -97,7 +75,7 @@ def _margins(scene, points):
 
 
 def test_the_certified_radius_keeps_the_margin_non_negative():
-    scene = make_scene([])
+    scene = path_scene([])
     rng = np.random.default_rng(11)
     centres = rng.uniform((0.5, 0.5, 0.5), (3.5, 3.5, 2.5), size=(300, 3))
     cables = cable_geometry(scene.mss.pulley_positions, centres)
@@ -114,16 +92,16 @@ def test_the_certified_radius_keeps_the_margin_non_negative():
 def test_the_coupling_rod_sweeping_through_a_low_bar_is_caught():
     # D moves along y at z = 1.2; the rod hangs 0.3 m down to E; a bar along x at z = 1.0 in between
     bar = Obstacle(name="bar", cylinder=Cylinder(radius=0.01, length=0.6), pose=Pose(xyz=(2.0, 2.0, 1.0), rpy=(0.0, np.pi / 2, 0.0)))
-    scene = make_scene([bar], coupling_diameter=0.03)
+    scene = path_scene([bar], coupling_diameter=0.03)
     path = np.array([[2.0, 1.8, 1.2], [2.0, 2.2, 1.2]])
     assert check_points(scene, path).feasible.all()
     result = check_path(scene, path)
     assert [(p.cause, p.obstacle) for p in result.problems] == [("rod", "bar")]
-    assert check_path(make_scene([bar]), path).feasible  # without the rod nothing touches the bar
+    assert check_path(path_scene([bar]), path).feasible  # without the rod nothing touches the bar
 
 
 def test_a_cable_too_short_between_samples_is_caught():
-    scene = make_scene([], length_limits=(0.9, 10.0))
+    scene = path_scene([], cable_length_limits=(0.9, 10.0))
     path = np.array([[0.6, 0.0, 2.3], [0.0, 0.6, 2.3]])  # ends 0.92 m from p1, the middle 0.82 m
     assert check_points(scene, path).kinematic_ok.all()
     result = check_path(scene, path)
@@ -135,14 +113,9 @@ def test_a_cable_too_short_between_samples_is_caught():
 def test_starting_inside_a_mesh_obstacle_is_reported(tmp_path):
     block = trimesh.creation.box(extents=(0.4, 0.4, 0.4))
     block.export(tmp_path / "block.stl")
-    scene = make_scene([Obstacle(name="block", mesh=tmp_path / "block.stl", pose=Pose(xyz=(2.0, 2.0, 1.0)))])
+    scene = path_scene([Obstacle(name="block", mesh=tmp_path / "block.stl", pose=Pose(xyz=(2.0, 2.0, 1.0)))])
     result = check_path(scene, np.array([[2.0, 2.0, 1.0], [2.0, 2.0, 1.5]]))
     assert result.first_problem.cause == "inside" and result.first_problem.obstacle == "block"
-
-
-def _write(path, text):
-    path.write_text(text)
-    return path
 
 
 @pytest.mark.parametrize(
@@ -159,60 +132,15 @@ def _write(path, text):
     ],
 )
 def test_bad_path_files_are_refused_naming_file_and_line(tmp_path, text, expected):
-    path = _write(tmp_path / "path.csv", text)
+    path = write_file(tmp_path / "path.csv", text)
     with pytest.raises(PathFileError) as error:
         read_path_csv(path)
     assert isinstance(error.value, MssError) and expected in str(error.value) and str(path) in str(error.value)
 
 
 def test_a_path_file_with_times_and_spaces_is_read(tmp_path):
-    path = _write(tmp_path / "path.csv", " t , X ,y,z\n0, 1.0 ,2,3\n\n0.5,1,2,3.5\n")
+    path = write_file(tmp_path / "path.csv", " t , X ,y,z\n0, 1.0 ,2,3\n\n0.5,1,2,3.5\n")
     read = read_path_csv(path)
     np.testing.assert_array_equal(read.points, [[1, 2, 3], [1, 2, 3.5]])
     np.testing.assert_array_equal(read.times, [0, 0.5])
     np.testing.assert_array_equal(read.lines, [2, 4])
-
-
-@pytest.fixture
-def pole_scene_file(tmp_path):
-    path = tmp_path / "scene.yaml"
-    save_scene(make_scene([POLE]), path)
-    return path
-
-
-def test_command_exit_status_and_one_line_reports(tmp_path, pole_scene_file, capsys):
-    offset = 0.3
-    rows = "\n".join(f"{x},{y},{z - offset}" for x, y, z in (D1, D2))
-    bad_path = _write(tmp_path / "bad.csv", "x,y,z\n" + rows + "\n")
-    assert main(["check-path", str(pole_scene_file), str(bad_path)]) == 1  # rows are E by default
-    out = capsys.readouterr().out
-    assert out.startswith("INFEASIBLE:") and "move 1 of 1 (lines 2 -> 3)" in out and "cable p1" in out and "'pole'" in out
-    as_d = _write(tmp_path / "as_d.csv", "x,y,z\n" + "\n".join(f"{x},{y},{z}" for x, y, z in (D1, D2)) + "\n")
-    assert main(["check-path", str(pole_scene_file), str(as_d), "--point", "D"]) == 1
-    capsys.readouterr()
-    good = _write(tmp_path / "good.csv", "x,y,z,t\n1.0,1.0,0.7,0\n3.0,1.0,1.2,2\n")
-    assert main(["check-path", str(pole_scene_file), str(good)]) == 0
-    assert capsys.readouterr().out.startswith("OK:")
-    broken = _write(tmp_path / "broken.csv", "x,y,z\n1,2,3\n1,2,inf\n")
-    assert main(["check-path", str(pole_scene_file), str(broken)]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "broken.csv: line 3, column 'z'" in err
-    assert main(["check-path", str(pole_scene_file), str(tmp_path / "missing.csv")]) == 2
-    assert "file not found" in capsys.readouterr().err
-
-
-def test_command_json_gives_one_result_object_on_stdout(tmp_path, pole_scene_file, capsys):
-    import json
-
-    as_d = _write(tmp_path / "as_d.csv", "x,y,z\n" + "\n".join(f"{x},{y},{z}" for x, y, z in (D1, D2)) + "\n")
-    assert main(["check-path", str(pole_scene_file), str(as_d), "--point", "D", "--json"]) == 1
-    captured = capsys.readouterr()
-    result = json.loads(captured.out)
-    assert captured.err.startswith("INFEASIBLE:")
-    assert (result["command"], result["exit_status"], result["feasible"], result["moves"]) == ("check-path", 1, False, 1)
-    assert result["length_m"] == pytest.approx(np.linalg.norm(D2 - D1))
-    assert result["first_infeasible_move"] == {"number": 1, "from_line": 2, "to_line": 3}
-    assert {"cause": "cable", "pulley": "p1", "obstacle": "pole"}.items() <= result["problems"][0].items()
-    assert main(["check-path", str(pole_scene_file), str(tmp_path / "missing.csv"), "--json"]) == 2
-    refused = json.loads(capsys.readouterr().out)
-    assert refused["exit_status"] == 2 and "file not found" in refused["error"]

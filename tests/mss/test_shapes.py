@@ -10,8 +10,9 @@ import trimesh
 
 from mss.collision import collisions, collisions_reference
 from mss.exact_map import exact_collision_map
-from mss.scene import MSS, Cylinder, Obstacle, Pose, Pulley, Scene, Sphere, Workspace
+from mss.scene import Cylinder, Obstacle, Pose, Scene, Sphere
 from mss.shapes import SHAPES, shape_of
+from tests.helpers import assert_same_fields, make_mss, make_scene
 
 
 @pytest.fixture(scope="module")
@@ -32,13 +33,8 @@ def shape_fields(tmp_path_factory):
 
 def scene_with(fields) -> Scene:
     obstacle = Obstacle(name="thing", pose=Pose(xyz=(1.0, 1.0, 0.8), rpy=(0.3, -0.2, 0.7)), **fields)
-    mss = MSS(
-        pulleys=[Pulley(name=f"p{i}", position=p) for i, p in enumerate([(-0.5, -0.5, 3.0), (2.5, -0.5, 3.0), (2.5, 2.5, 3.0), (-0.5, 2.5, 3.0)])],
-        cable_diameter=0.02, platform_diameter=0.05, coupling_offset=0.3, coupling_diameter=0.04,
-        tension_limits=(50.0, 800.0), suspension_force=500.0,
-    )
-    workspace = Workspace(min=(0.0, 0.0, 0.2), max=(2.0, 2.0, 2.2), spacing=(0.1, 0.1, 0.1))
-    return Scene(name="shape-contract", mss=mss, workspace=workspace, obstacles=[obstacle])
+    mss = make_mss([(-0.5, -0.5, 3.0), (2.5, -0.5, 3.0), (2.5, 2.5, 3.0), (-0.5, 2.5, 3.0)], coupling_offset=0.3, coupling_diameter=0.04)
+    return make_scene(mss, [obstacle], low=(0.0, 0.0, 0.2), high=(2.0, 2.0, 2.2), spacing=0.1, name="shape-contract")
 
 
 def test_every_shape_kind_is_covered(shape_fields):
@@ -61,9 +57,8 @@ def test_fast_path_equals_the_fcl_reference(kind, shape_fields):
     rng = np.random.default_rng(7)
     surface = trimesh.sample.sample_surface(scene.obstacles[0].world_mesh(), 300, seed=7)[0]
     points = np.vstack([rng.uniform((0.0, 0.0, 0.2), (2.0, 2.0, 2.2), size=(1200, 3)), surface + rng.normal(size=(300, 3)) * 0.02])
-    fast, reference = collisions(scene, points), collisions_reference(scene, points)
-    for name in reference._fields:
-        np.testing.assert_array_equal(getattr(fast, name), getattr(reference, name), err_msg=name)
+    reference = collisions_reference(scene, points)
+    assert_same_fields(collisions(scene, points), reference)
     assert 100 < (~reference.collision_free).sum() < len(points) - 100  # both verdicts are exercised
 
 
