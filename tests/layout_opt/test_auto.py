@@ -2,14 +2,13 @@
 
 import copy
 
-import numpy as np
 import pytest
 
 from layout_opt.cli import main
 from layout_opt.constraints import first_violation
 from layout_opt.design_space import DesignSpace
 from layout_opt.experiment import load_experiment
-from layout_opt.optimisers import OPTIMISERS, Told, make_optimiser
+from layout_opt.optimisers import OPTIMISERS, Told
 from layout_opt.optimisers.auto import Plan
 from layout_opt.optimisers.cma_es import CmaEs
 from layout_opt.run_settings import METHODS
@@ -73,21 +72,6 @@ def test_no_admissible_layout_ends_with_one_line(tmp_path, capsys):
     assert len(err) == 1 and "no admissible layout found" in err[0] and "keep_out" in err[0] and "constraints" in err[0]
 
 
-@pytest.mark.parametrize("method", sorted(OPTIMISERS))
-def test_optimiser_contract_same_seed_and_history_same_proposals_within_bounds(tmp_path, auto_file, method):
-    """Proposals are a function of (seed, generation, history): two fresh optimisers agree."""
-    experiment, space = _space(auto_file)
-    rng = np.random.default_rng(5)
-    history = [Told(0, 0, space.baseline, "ok", 30.0, 0.0)]
-    for generation in (1,) if method == "refine" else (1, 2):  # refine: IPOPT solves are slow
-        first = make_optimiser(method, space, 7, 14, experiment.constraints).propose(generation, history)
-        again = make_optimiser(method, space, 7, 14, experiment.constraints).propose(generation, list(history))
-        assert len(first) > 0 and np.array_equal(np.array(first), np.array(again))
-        assert ((np.array(first) >= space.low) & (np.array(first) <= space.high)).all()
-        for values in first:
-            history.append(Told(len(history), generation, values, "ok", float(rng.uniform(20, 40)), 0.0))
-
-
 def test_cmaes_goes_on_after_a_generation_cut_short(tmp_path, auto_file):
     _, space = _space(auto_file)
     optimiser = CmaEs(space, 0, 30)
@@ -109,5 +93,6 @@ def test_a_run_of_auto_is_not_extended_by_a_larger_budget(tmp_path, auto_file, c
 
 
 def test_the_method_names_are_the_optimisers():
-    """The experiment file and --method accept METHODS; each names one optimiser, and each optimiser is named."""
+    """The experiment file and --method accept METHODS; each names one optimiser, and each optimiser is named
+    (so test_optimiser_contract.py, over METHODS, holds every optimiser to the contract)."""
     assert sorted(METHODS) == sorted(OPTIMISERS)
