@@ -80,7 +80,7 @@ def _main(argv) -> tuple:
     try:
         from rich.console import Console
 
-        from mss.errors import MssError
+        from mss import MssError
 
         from .commands.outcome import Outcome
 

@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mss.scene import Scene, load_scene
+from mss import Scene, load_scene
 
 from .errors import ComparisonError
 
@@ -78,7 +78,7 @@ def read_side(text: str, role: str) -> Side:
 
 def compare(a: Side, b: Side) -> Comparison:
     """Evaluate both sides; refused (ComparisonError) unless they share the workspace grid."""
-    from mss.evaluate import evaluate
+    from mss import evaluate_scene
 
     grids = [(tuple(s.scene.workspace.min), tuple(s.scene.workspace.max), tuple(s.scene.workspace.spacing)) for s in (a, b)]
     if grids[0] != grids[1]:
@@ -86,13 +86,12 @@ def compare(a: Side, b: Side) -> Comparison:
             f"{b.given}: workspace (min, max, spacing) {grids[1]} differs from {a.given}'s {grids[0]}; "
             "compare needs both on the same grid: give them the same workspace"
         )
-    return Comparison(a, b, evaluate(a.scene), evaluate(b.scene))
+    return Comparison(a, b, evaluate_scene(a.scene), evaluate_scene(b.scene))
 
 
 def write_comparison(comparison: Comparison, out) -> dict:
     """The files of the module docstring, built whole and swapped into `out`; returns the result."""
-    from mss.files import staged_folder, write_atomic
-    from mss.maps import map_mesh, write_stl
+    from mss import map_mesh, staged_folder, write_atomic, write_stl
 
     from .evaluation_files import json_bytes
 

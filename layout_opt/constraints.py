@@ -10,8 +10,7 @@ from typing import NamedTuple
 import fcl
 import numpy as np
 
-from mss.collision import fcl_obstacle
-from mss.scene import Scene
+from mss import Scene, fcl_obstacle
 
 
 class Violation(NamedTuple):

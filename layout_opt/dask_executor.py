@@ -18,7 +18,7 @@ from pathlib import Path
 from distributed import Client, LocalCluster, WorkerPlugin, as_completed, get_worker
 from distributed.comm.core import CommClosedError
 
-from mss.evaluate import Evaluator
+from mss import Evaluator
 
 from .errors import SchedulerError, WorkersLost
 from .executors import assess_candidate

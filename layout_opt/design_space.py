@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mss.scene import Scene
+from mss import Scene
 
 OBSTACLE_AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 NEAR_BOUND_SHARE = 0.01  # a value this close to a bound (share of the axis's range) is flagged

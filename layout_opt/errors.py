@@ -5,7 +5,7 @@ raises `UsageError`, for a flag that is unusable by itself. The command line pri
 as one line and exits 2.
 """
 
-from mss.errors import MssError
+from mss import MssError
 
 
 class UsageError(MssError):

@@ -13,9 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mss.evaluate import FeasibilityMaps
-from mss.files import write_atomic, write_text_atomic
-from mss.maps import map_meshes, write_stl
+from mss import FeasibilityMaps, map_meshes, write_atomic, write_stl, write_text_atomic
 
 
 def package_version() -> str:

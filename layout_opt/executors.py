@@ -14,7 +14,7 @@ import threading
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 
-from mss.evaluate import Evaluator
+from mss import Evaluator
 
 from .errors import WorkersLost
 from .objective import assess

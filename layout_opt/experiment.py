@@ -8,9 +8,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, PrivateAttr, model_validator
 
-from mss.errors import InputFileError, SceneError
-from mss.scene import Scene, load_scene
-from mss.validation import FileModel, Real, read_yaml_mapping, validate
+from mss import FileModel, InputFileError, Real, Scene, SceneError, load_scene, read_yaml_mapping, validate
 
 from .design_space import DesignSpace
 from .required_paths import PathRequirement, RequiredPath, load_required_paths

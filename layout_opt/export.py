@@ -26,14 +26,11 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from mss.conditions import map_sets
-from mss.evaluate import Evaluator, check_points, evaluate
-from mss.files import check_creatable, staged_folder, write_atomic, write_text_atomic
-from mss.lab_files import lab_urdf, planning_scene_text
-from mss.maps import map_meshes
-from mss.safe_maps import safe_maps
-from mss.scene import Scene, load_scene, save_scene
-from mss.urdf import build_urdf
+from mss import (
+    Evaluator, Scene, build_safe_maps, build_urdf, check_creatable, check_points, evaluate_scene, lab_urdf,
+    load_scene, map_meshes, map_sets, planning_scene_text, save_scene, staged_folder, write_atomic,
+    write_text_atomic,
+)
 
 from .errors import CandidateError, OutputFolderError
 from .evaluation_files import json_bytes, summary, write_maps
@@ -158,12 +155,12 @@ def export_bundle(view: RunView, candidate: Candidate, out, maps_kind: str = "sa
         scene_path = staging / "scene.yaml"
         save_scene(bundled, scene_path)
         scene = load_scene(scene_path)
-        maps = evaluate(scene)
+        maps = evaluate_scene(scene)
         baseline_maps = Evaluator().evaluate(view.scene)
         before, after = baseline_maps.volumes, maps.volumes
         moves = layout_moves(view.scene, scene)
         near = [] if candidate.id == 0 else view.space.near_bounds(candidate.values)
-        safe = safe_maps(scene) if maps_kind == "safe" else None
+        safe = build_safe_maps(scene) if maps_kind == "safe" else None
         data = summary(maps, scene.name, scene_path, "fast", safe=safe)
         data["run"] = {"run_dir": relative_path(view.run_dir, out), "experiment": relative_path(view.experiment_path, out), "candidate": candidate.id}
         write_atomic(staging / "summary.json", json_bytes(bundle_summary(data, before, moves, near)))

@@ -21,8 +21,8 @@ import shapely  # noqa: E402
 from matplotlib.patches import PathPatch, Rectangle  # noqa: E402
 from matplotlib.path import Path as MplPath  # noqa: E402
 
-from mss.evaluate import FeasibilityMaps  # noqa: E402
-from mss.scene import Obstacle, Scene  # noqa: E402
+from mss import FeasibilityMaps  # noqa: E402
+from mss import Obstacle, Scene  # noqa: E402
 
 from .colours import obstacle_colour  # noqa: E402
 

@@ -21,7 +21,7 @@ from optuna.exceptions import UpdateFinishedTrialError
 from optuna.storages._rdb import models  # the tables behind RDBStorage, for one transaction per write
 from optuna.trial import TrialState, create_trial
 
-from mss.conditions import volume_keys
+from mss import volume_keys
 
 from .errors import RunDirError
 

@@ -9,8 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mss.conditions import reported
-from mss.grid import WorkspaceGrid
+from mss import WorkspaceGrid, reported
 
 
 @dataclass(frozen=True)

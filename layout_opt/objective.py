@@ -11,10 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mss.conditions import reported
-from mss.evaluate import Evaluator, check_points
-from mss.geometry import transform_points
-from mss.scene import Scene
+from mss import Evaluator, Scene, check_points, reported, transform_points
 
 from .experiment import AttachedPoint
 from .map_view import MapView

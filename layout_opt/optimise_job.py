@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 from rich.console import Console
 
-from mss.grid import DEFAULT_MAX_POINTS, check_grid_size
+from mss import DEFAULT_MAX_POINTS, check_grid_size
 
 from . import run_dir as files
 from .commands.outcome import Outcome

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mss.files import write_text_atomic
+from mss import write_text_atomic
 
 from .journal import Candidate
 

@@ -43,10 +43,7 @@ import numpy as np
 import rerun as rr
 import trimesh
 
-from mss.conditions import reported
-from mss.evaluate import Evaluator, FeasibilityMaps, check_points
-from mss.maps import map_mesh
-from mss.scene import Scene
+from mss import Evaluator, FeasibilityMaps, Scene, check_points, map_mesh, reported
 
 from .claims import process_alive
 from .colours import (

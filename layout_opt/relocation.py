@@ -10,8 +10,7 @@ import itertools
 
 import numpy as np
 
-from mss.geometry import transform_points
-from mss.scene import Obstacle, Scene
+from mss import Obstacle, Scene, transform_points
 
 
 def local_box(obstacle: Obstacle) -> tuple[np.ndarray, np.ndarray]:

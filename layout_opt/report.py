@@ -10,8 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mss.conditions import map_sets, reported, volume_labels
-from mss.scene import Scene
+from mss import Scene, map_sets, reported, volume_labels
 
 from .floorplan import MOVE_TOLERANCE
 from .pareto import front_report

@@ -12,10 +12,7 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 
-from mss.errors import InputFileError
-from mss.kinematics import platform_from_coupling
-from mss.path_file import read_path_csv
-from mss.validation import FileModel
+from mss import FileModel, InputFileError, platform_from_coupling, read_path_csv
 
 WORKSPACE_TOLERANCE = 1e-9  # [m] a row this close outside the workspace box still counts as inside
 
@@ -71,8 +68,7 @@ def load_required_paths(experiment_path: Path, entries, scene, error: type[Input
 
 def path_verdict(layout, requirement: PathRequirement) -> PathVerdict | None:
     """None if every move of the path is feasible in `layout`, else why not."""
-    from mss.evaluate import check_points
-    from mss.path_check import check_path
+    from mss import check_path, check_points
 
     rows = check_points(layout, requirement.points).feasible
     moves = len(requirement.points) - 1

@@ -24,14 +24,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from mss.errors import MssError
-from mss.files import staged_folder, write_atomic, write_text_atomic
+from mss import MssError, staged_folder, write_atomic, write_text_atomic
 
 from .errors import RunDirError
 from .run_settings import RunSettings
 
 if TYPE_CHECKING:  # the search stack (Optuna, the evaluator) is imported where it is used
-    from mss.scene import Scene
+    from mss import Scene
 
     from .design_space import DesignSpace
     from .journal import Candidate
@@ -172,8 +171,7 @@ def write_candidates(run_dir: Path, candidates: "list[Candidate]", axis_names: l
 def write_best(run_dir: Path, layout, best: "Candidate", baseline: "Candidate") -> dict:
     """RUN_DIR/best/scene.yaml (a full scene) and best/summary.json (its evaluate summary, as
     loaded, with the candidate and its improvement over the baseline); returns that summary."""
-    from mss.evaluate import evaluate
-    from mss.scene import load_scene, save_scene
+    from mss import evaluate_scene, load_scene, save_scene
 
     from .evaluation_files import json_bytes, summary
 
@@ -181,7 +179,7 @@ def write_best(run_dir: Path, layout, best: "Candidate", baseline: "Candidate") 
         scene_path = staging / "scene.yaml"
         save_scene(layout, scene_path)
         reloaded = load_scene(scene_path)
-        data = summary(evaluate(reloaded), reloaded.name, scene_path, "fast")
+        data = summary(evaluate_scene(reloaded), reloaded.name, scene_path, "fast")
         baseline_volume = baseline.volumes.get("feasible_m3")
         best_volume = best.volumes["feasible_m3"]
         data["candidate"] = best.id

@@ -23,7 +23,7 @@ CONFIGURATIONS = (("loop, 1 worker", ["--workers", "1"]), ("local pool, 2 worker
 
 def evaluate_only(run_dir: Path) -> int:
     """Assess the evaluated candidates of `run_dir` in this process (the evaluator alone); their count."""
-    from mss.evaluate import Evaluator
+    from mss import Evaluator
 
     from .run_dir import open_run
     from .objective import assess

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from mss.grid import DEFAULT_MAX_POINTS, check_grid_size
+from mss import DEFAULT_MAX_POINTS, check_grid_size
 
 from ..errors import UsageError
 
@@ -32,8 +32,7 @@ def register(sub):
 
 
 def run(args, console: Console) -> int:
-    from mss.bench import main
-    from mss.scene import load_scene
+    from mss import bench_main, load_scene
 
     if args.search:
         return _search(args)
@@ -53,7 +52,7 @@ def run(args, console: Console) -> int:
     argv += ["--quick"] if args.quick else []
     argv += ["--no-scaling"] if args.no_scaling else []
     argv += ["--json", str(args.json)] if args.json else []
-    return main(argv)
+    return bench_main(argv)
 
 
 def _search(args) -> int:

@@ -29,13 +29,12 @@ def register(sub):
 
 
 def run(args, console: Console) -> Outcome:
-    from mss.path_file import read_path_csv
-    from mss.scene import load_scene
+    from mss import load_scene, read_path_csv
 
     path = read_path_csv(args.path)  # before the scene, whose meshes need trimesh
     scene = load_scene(args.scene)
-    from mss.kinematics import platform_from_coupling
-    from mss.path_check import check_path  # the evaluator stack, once the input is known to be good
+    from mss import platform_from_coupling
+    from mss import check_path  # the evaluator stack, once the input is known to be good
 
     points = path.points if args.point == "D" else platform_from_coupling(path.points, scene.mss.coupling_offset)
     result = check_path(scene, points)

@@ -27,7 +27,7 @@ def run(args, console: Console) -> Outcome:
         raise UsageError(f"--out: '{args.out}' exists and is not a folder; choose another path")
     comparison = compare(read_side(args.a, "A"), read_side(args.b, "B"))  # the evaluator stack is imported here
 
-    from mss.conditions import volume_labels
+    from mss import volume_labels
 
     result = write_comparison(comparison, args.out)
     console.print(f"A: {comparison.a.what}\nB: {comparison.b.what}", markup=False, highlight=False)

@@ -48,7 +48,7 @@ def run(args, console: Console) -> int:
 
 
 def _open_scene(args):
-    from mss.scene import load_scene
+    from mss import load_scene
 
     from ..experiment import check_against_scene, load_experiment
 

@@ -7,8 +7,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from mss.files import check_creatable, staged_folder
-from mss.grid import DEFAULT_MAX_POINTS, check_grid_size
+from mss import DEFAULT_MAX_POINTS, check_creatable, check_grid_size, staged_folder
 
 from ..errors import UsageError
 from .outcome import Outcome, add_json_flag
@@ -36,7 +35,7 @@ def register(sub):
 
 
 def run(args, console: Console) -> Outcome:
-    from mss.scene import load_scene
+    from mss import load_scene
 
     if not (0 <= args.inflate < math.inf):
         raise UsageError(f"--inflate: must be a finite length >= 0 in metres, got {args.inflate}")
@@ -56,20 +55,20 @@ def run(args, console: Console) -> Outcome:
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out: '{args.out}' exists and is not a folder; choose another path")
     check_creatable(args.out)
-    from mss.evaluate import evaluate  # the evaluator stack, once the input is known to be good
+    from mss import evaluate_scene  # the evaluator stack, once the input is known to be good
 
     from ..evaluation_files import summary, write_evaluation
     from ..progress import stage_progress
 
     with stage_progress(console, enabled=args.method == "reference") as progress:
-        maps = evaluate(scene, args.method, progress=progress)
+        maps = evaluate_scene(scene, args.method, progress=progress)
     exact = safe = None
     if args.maps == "safe":
-        from mss.safe_maps import safe_maps
+        from mss import build_safe_maps
 
-        safe = safe_maps(scene)
+        safe = build_safe_maps(scene)
     if args.collision_map == "exact":
-        from mss.exact_map import exact_collision_map
+        from mss import exact_collision_map
 
         exact = exact_collision_map(scene)
         maps.timings["exact_collision_map"] = sum(exact.timings.values())

@@ -4,7 +4,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from mss.grid import DEFAULT_MAX_POINTS
+from mss import DEFAULT_MAX_POINTS
 
 from ..errors import UsageError
 from ..run_settings import EXECUTORS, METHODS

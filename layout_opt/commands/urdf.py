@@ -13,11 +13,10 @@ def register(sub):
 
 
 def run(args, console: Console) -> int:
-    from mss.files import write_text_atomic
-    from mss.scene import load_scene
+    from mss import load_scene, write_text_atomic
 
     scene = load_scene(args.scene)
-    from mss.urdf import build_urdf
+    from mss import build_urdf
 
     write_text_atomic(args.output, build_urdf(scene))
     console.print(f"wrote {args.output} ({len(scene.mss.pulleys)} cables)")

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import viser
 
-from mss.scene import Scene, load_scene, save_scene
+from mss import Scene, load_scene, save_scene
 
 from .drawing import LabDrawing
 from .panel import Panel, latency_markdown

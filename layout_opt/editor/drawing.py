@@ -25,9 +25,7 @@ import numpy as np
 import trimesh
 import viser
 
-from mss.conditions import reported
-from mss.maps import map_mesh
-from mss.scene import Scene
+from mss import Scene, map_mesh, reported
 
 from ..colours import CABLE_COLOURS, FEASIBLE_COLOUR, map_colours, obstacle_colour
 from ..map_view import MapView

@@ -18,8 +18,7 @@ from typing import Callable
 import numpy as np
 import viser
 
-from mss.conditions import infeasible_label, volume_labels
-from mss.scene import Scene
+from mss import Scene, infeasible_label, volume_labels
 
 from .session import Update
 

@@ -10,10 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mss.collision import collision_parts
-from mss.evaluate import check_points
-from mss.kinematics import ON_PULLEY_TOLERANCE, cables as cable_vectors
-from mss.scene import Scene
+from mss import ON_PULLEY_TOLERANCE, Scene, cables as cable_vectors, check_points, collision_parts
 
 BOUND_WORDS = ("f_min binds: cable {cable} would go slack", "f_max binds: cable {cable} would be overloaded")
 

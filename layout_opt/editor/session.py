@@ -22,8 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from mss.evaluate import Evaluator, FeasibilityMaps, check_points
-from mss.scene import Scene
+from mss import Evaluator, FeasibilityMaps, Scene, check_points
 
 from ..constraints import first_violation
 from ..design_space import DesignSpace

@@ -18,7 +18,7 @@ surrogate holds fixed. No randomness: proposals depend on the journal only.
 import casadi as ca
 import numpy as np
 
-from mss.evaluate import evaluate
+from mss import evaluate_scene
 
 from ..errors import SearchSpaceError
 from .base import Optimiser, Told
@@ -84,7 +84,7 @@ class Refine(Optimiser):
 
     def _surrogate(self, layout):
         """An IPOPT solver maximising S over the moving pulley coordinates in the unit cube."""
-        maps = evaluate(layout)
+        maps = evaluate_scene(layout)
         weighted = maps.points[maps.collision_free & maps.kinematic_ok]
         if len(weighted) > MAX_POINTS:
             weighted = weighted[np.linspace(0, len(weighted) - 1, MAX_POINTS).astype(int)]

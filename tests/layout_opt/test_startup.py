@@ -1,10 +1,13 @@
 """Fast start-up: help and the refusals of bad input return before the evaluator stack is imported."""
 
+import ast
 import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
+import pytest
 import yaml
 
 from layout_opt.cli import build_parser
@@ -83,12 +86,30 @@ def test_help_and_refusals_import_no_evaluator_stack(tmp_path):
 
 
 def test_lazy_exports_and_shape_keys_match_the_modules_they_stand_for():
-    import mss
-    from mss import evaluate, scene, shapes, urdf
+    import importlib
 
-    homes = {"Evaluator": evaluate, "FeasibilityMaps": evaluate, "check_points": evaluate,
-             "Scene": scene, "load_scene": scene, "save_scene": scene, "build_urdf": urdf,
-             "joint_configuration": urdf}
-    assert sorted(mss.__all__) == sorted(homes)
-    assert all(getattr(mss, name) is getattr(module, name) for name, module in homes.items())
+    import mss
+    from mss import evaluate, safe_maps, scene, shapes
+
+    for name in mss.__all__:  # each export is the object of its module, also after that module is imported
+        module, attribute = mss._WHERE[name]
+        assert getattr(mss, name) is getattr(importlib.import_module(f"mss.{module}"), attribute)
+    assert mss.evaluate_scene is evaluate.evaluate and mss.build_safe_maps is safe_maps.safe_maps
+    assert {"load_scene", "Evaluator", "evaluate_scene", "build_urdf"} <= set(mss.__all__)
+    with pytest.raises(AttributeError, match="no attribute 'no_such_name'"):
+        mss.no_such_name
     assert scene.SHAPE_KEYS == tuple(shapes.SHAPES)  # the file's keys, in the shapes' order
+
+
+def test_layout_opt_imports_mss_not_its_modules():
+    import layout_opt
+    import mss
+
+    imported = {}
+    for path in Path(layout_opt.__file__).parent.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").split(".")[0] == "mss":
+                imported.setdefault(node.module, set()).update(alias.name for alias in node.names)
+            assert not (isinstance(node, ast.Import) and any(a.name.startswith("mss.") for a in node.names)), path
+    assert set(imported) == {"mss"}
+    assert imported["mss"] <= set(mss.__all__)
