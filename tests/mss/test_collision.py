@@ -238,29 +238,7 @@ def test_collisions_combine_obstacle_collisions_and_a_move_changes_one_column(me
     assert (after.blocked[:, 1] != result.blocked[:, 1]).any()
 
 
-# --- the conservative structures of the mesh path ---------------------------------------------
-
-
-@settings(deadline=None, max_examples=30)
-@given(seed=st.integers(0, 2**31), radius=st.floats(0.005, 0.1))
-def test_shell_prism_holds_triangle_grown_by_radius_and_stays_within_sqrt3_radius(seed, radius):
-    from scipy.spatial import ConvexHull
-
-    from mss.collision.mesh_structures import shell_prisms
-
-    rng = np.random.default_rng(seed)
-    triangle = rng.uniform(-1.0, 1.0, size=(1, 3, 3)) * rng.uniform(0.01, 1.0, size=3)[None, :, None]
-    assume(np.linalg.norm(np.cross(triangle[0, 1] - triangle[0, 0], triangle[0, 2] - triangle[0, 0])) > 1e-4)
-    prism = shell_prisms(triangle, radius)
-    hull = ConvexHull(prism.vertices)
-    weights = rng.dirichlet(np.ones(3), size=400)
-    offsets = rng.normal(size=(400, 3))
-    offsets *= (radius * rng.uniform(0.0, 1.0, 400) ** (1 / 3) / np.linalg.norm(offsets, axis=1))[:, None]
-    grown = weights @ triangle[0] + offsets  # points of triangle + ball(radius)
-    assert (grown @ hull.equations[:, :3].T + hull.equations[:, 3] <= 1e-12).all()
-    surface = trimesh.Trimesh(triangle[0], [[0, 1, 2]], process=False)
-    _, distance, _ = trimesh.proximity.closest_point(surface, prism.vertices)
-    assert distance.max() <= math.sqrt(3.0) * radius * (1 + 1e-9)
+# --- the conservative structures of the mesh path (the shell prisms: test_collision_fast.py) ----
 
 
 @pytest.mark.parametrize("name", ["ico", "union"])

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 import trimesh
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from mss.collision import collisions, collisions_reference, combine_columns, combine_obstacle_parts
@@ -160,26 +160,53 @@ def test_a_pulley_inside_a_mesh_caps_every_point_at_its_cable(mesh_files):
     assert result.blocking_part[-3] == 0 and result.blocking_part[-1] == 0
 
 
-@settings(deadline=None, max_examples=30)
-@given(seed=st.integers(0, 2**31), radius=st.floats(0.005, 0.1))
-def test_chamfered_prism_is_convex_holds_the_grown_triangle_and_stays_within_1_48_radius(seed, radius):
+def random_prism(seed: int, radius: float):
+    """(rng, a random triangle as shell_prisms takes them, its prism, the prism's convex hull), or
+    None if the triangle is nearly degenerate."""
     from scipy.spatial import ConvexHull
 
     rng = np.random.default_rng(seed)
     triangle = rng.uniform(-1.0, 1.0, size=(1, 3, 3)) * rng.uniform(0.01, 1.0, size=3)[None, :, None]
-    if np.linalg.norm(np.cross(triangle[0, 1] - triangle[0, 0], triangle[0, 2] - triangle[0, 0])) < 1e-4:
-        return
+    if np.linalg.norm(np.cross(triangle[0, 1] - triangle[0, 0], triangle[0, 2] - triangle[0, 0])) <= 1e-4:
+        return None
     prism = shell_prisms(triangle, radius)
-    hull = ConvexHull(prism.vertices)
+    return rng, triangle, prism, ConvexHull(prism.vertices)
+
+
+def grown_triangle_points(triangle, radius, rng, count=400) -> np.ndarray:
+    """Random points of the triangle grown by a ball of `radius`."""
+    weights = rng.dirichlet(np.ones(3), size=count)
+    offsets = rng.normal(size=(count, 3))
+    offsets *= (radius * rng.uniform(0.0, 1.0, count) ** (1 / 3) / np.linalg.norm(offsets, axis=1))[:, None]
+    return weights @ triangle[0] + offsets
+
+
+def distance_to(triangle, points) -> np.ndarray:
+    return trimesh.proximity.closest_point(trimesh.Trimesh(triangle[0], [[0, 1, 2]], process=False), points)[1]
+
+
+@settings(deadline=None, max_examples=30)
+@given(seed=st.integers(0, 2**31), radius=st.floats(0.005, 0.1))
+def test_shell_prism_holds_triangle_grown_by_radius_and_stays_within_sqrt3_radius(seed, radius):
+    drawn = random_prism(seed, radius)
+    assume(drawn is not None)
+    rng, triangle, prism, hull = drawn
+    grown = grown_triangle_points(triangle, radius, rng)
+    assert (grown @ hull.equations[:, :3].T + hull.equations[:, 3] <= 1e-12).all()
+    assert distance_to(triangle, prism.vertices).max() <= math.sqrt(3.0) * radius * (1 + 1e-9)
+
+
+@settings(deadline=None, max_examples=30)
+@given(seed=st.integers(0, 2**31), radius=st.floats(0.005, 0.1))
+def test_chamfered_prism_is_convex_holds_the_grown_triangle_and_stays_within_1_48_radius(seed, radius):
+    drawn = random_prism(seed, radius)
+    if drawn is None:
+        return
+    rng, triangle, prism, hull = drawn
     assert len(hull.vertices) == 24  # every vertex extreme: the soup is the convex hull
     centres = prism.vertices[prism.faces].mean(axis=1)
     assert np.abs(centres @ hull.equations[:, :3].T + hull.equations[:, 3]).min(axis=1).max() < 1e-12
     assert abs(prism.area - hull.area) < 1e-9 * max(1.0, hull.area)  # the faces tile the hull's surface
-    weights = rng.dirichlet(np.ones(3), size=400)
-    offsets = rng.normal(size=(400, 3))
-    offsets *= (radius * rng.uniform(0.0, 1.0, 400) ** (1 / 3) / np.linalg.norm(offsets, axis=1))[:, None]
-    grown = weights @ triangle[0] + offsets
+    grown = grown_triangle_points(triangle, radius, rng)
     assert (grown @ hull.equations[:, :3].T + hull.equations[:, 3] <= 1e-12).all()
-    surface = trimesh.Trimesh(triangle[0], [[0, 1, 2]], process=False)
-    _, distance, _ = trimesh.proximity.closest_point(surface, prism.vertices)
-    assert distance.max() <= 1.48 * radius
+    assert distance_to(triangle, prism.vertices).max() <= 1.48 * radius
