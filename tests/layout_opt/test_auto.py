@@ -13,8 +13,7 @@ from layout_opt.optimisers.auto import Plan
 from layout_opt.optimisers.cma_es import CmaEs
 from layout_opt.run_settings import METHODS
 from layout_opt.run import best_candidate
-from tests.layout_opt.conftest import AUTO_EXPERIMENT, write_experiment
-from tests.layout_opt.test_run import outcome, run_in
+from tests.layout_opt.conftest import AUTO_EXPERIMENT, outcome, run_in, write_experiment
 
 @pytest.fixture(scope="module")
 def auto_file(tmp_path_factory):

@@ -7,7 +7,7 @@ import signal
 from layout_opt.dask_executor import DaskExecutor
 from layout_opt.experiment import load_experiment
 from layout_opt.run import RunSettings, best_candidate, run_to_end
-from tests.layout_opt.test_run import outcome
+from tests.layout_opt.conftest import outcome
 
 
 def test_dask_local_cluster_gives_the_local_pools_candidates(tmp_path, experiment_file):

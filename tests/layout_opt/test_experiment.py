@@ -5,7 +5,7 @@ import yaml
 from layout_opt.design_space import DesignSpace
 from layout_opt.experiment import ExperimentError, load_experiment
 from mss.errors import InputFileError
-from tests.helpers import write_scene
+from tests.layout_opt.conftest import write_experiment
 
 EXPERIMENT = {
     "scene": "scene.yaml",
@@ -24,15 +24,8 @@ EXPERIMENT = {
 }
 
 
-def _write(tmp_path, data):
-    write_scene(tmp_path)
-    path = tmp_path / "experiment.yaml"
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
-    return path
-
-
 def test_contract_shape_loads_and_maps_to_scenes(tmp_path):
-    experiment, scene = load_experiment(_write(tmp_path, EXPERIMENT))
+    experiment, scene = load_experiment(write_experiment(tmp_path, EXPERIMENT))
     space = DesignSpace.from_experiment(experiment, scene)
     assert space.names == ["block.x", "block.y", "block.yaw", "p1.x", "p1.z"]
     np.testing.assert_allclose(space.baseline, [3.0, 2.5, 0.4, -0.5, 3.5])
@@ -46,7 +39,7 @@ def test_contract_shape_loads_and_maps_to_scenes(tmp_path):
 
 
 def test_only_scene_is_required(tmp_path):
-    experiment, _ = load_experiment(_write(tmp_path, {"scene": "scene.yaml", "search": {"pulleys": {"p2": {"z": [3.0, 3.8]}}}}))
+    experiment, _ = load_experiment(write_experiment(tmp_path, {"scene": "scene.yaml", "search": {"pulleys": {"p2": {"z": [3.0, 3.8]}}}}))
     assert experiment.optimiser.method == "auto" and experiment.optimiser.budget == 300
 
 
@@ -75,7 +68,7 @@ def _edited(path, value):
     ],
 )
 def test_bad_experiments_are_refused_in_one_line(tmp_path, path, value, expected):
-    file = _write(tmp_path, _edited(path, value))
+    file = write_experiment(tmp_path, _edited(path, value))
     with pytest.raises(ExperimentError) as caught:
         load_experiment(file)
     assert expected in str(caught.value) and "\n" not in str(caught.value)

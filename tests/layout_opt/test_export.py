@@ -15,7 +15,7 @@ from layout_opt.run_dir import open_run
 from mss.evaluate import evaluate
 from mss.scene import Pose, load_scene
 from tests.layout_opt.conftest import MOVING_EXPERIMENT as EXPERIMENT
-from tests.layout_opt.conftest import write_experiment
+from tests.layout_opt.conftest import optimised_run, write_experiment
 
 STEMS = ("collision_map", "force_map", "infeasible_map")
 
@@ -23,9 +23,7 @@ STEMS = ("collision_map", "force_map", "infeasible_map")
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     folder = tmp_path_factory.mktemp("exported")
-    experiment = write_experiment(folder, copy.deepcopy(EXPERIMENT))
-    assert main(["optimise", str(experiment), "--out", str(folder / "run"), "--no-record"]) == 0
-    return folder / "run"
+    return optimised_run(write_experiment(folder, copy.deepcopy(EXPERIMENT)), folder / "run", "--no-record")
 
 
 @pytest.fixture(scope="module")

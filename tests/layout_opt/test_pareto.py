@@ -19,7 +19,7 @@ from layout_opt.pareto import front, hypervolume, nondominated
 from layout_opt.run import RunSettings, best_candidate, run_to_end, told
 from mss.evaluate import evaluate
 from mss.scene import load_scene, save_scene
-from tests.layout_opt.conftest import SMALL_EXPERIMENT, write_experiment
+from tests.layout_opt.conftest import SMALL_EXPERIMENT, Interrupt, optimised_run, stop_after, write_experiment
 
 TRADE_OFF = copy.deepcopy(SMALL_EXPERIMENT) | {"objective": {"kind": "feasible_volume", "trade_off": "relocation"}}
 TRADE_OFF["optimiser"] = {"budget": 15, "seed": 1, "workers": 1}  # no method: a trade-off defaults to motpe
@@ -96,24 +96,13 @@ def test_proposals_depend_on_the_seed_and_the_journal_only(trade_off_file, short
     assert journaled == [list(v) for v in again.propose(2, [t for t in history if t.generation < 2])][: len(journaled)] and journaled
 
 
-class Interrupt(Exception):
-    pass
-
-
 def test_same_front_search_whatever_the_workers_and_after_an_interruption(tmp_path, trade_off_file, short_runs):
     experiment, scene = load_experiment(trade_off_file)
     settings = RunSettings("motpe", SHORT, 0, 1)
     reference = short_runs["motpe"]
     pooled = run_to_end(experiment, scene, tmp_path / "two", RunSettings("motpe", SHORT, 0, 2), storage=IN_MEMORY)
-    seen = []
-
-    def stop_after_seven(candidate, best):
-        seen.append(candidate.id)
-        if len(seen) == 7:
-            raise Interrupt
-
     with pytest.raises(Interrupt):
-        run_to_end(experiment, scene, tmp_path / "cut", settings, on_finish=stop_after_seven)
+        run_to_end(experiment, scene, tmp_path / "cut", settings, on_finish=stop_after(7))
     resumed = run_to_end(experiment, scene, tmp_path / "cut", settings)
     outcome = lambda run: [(c.id, c.values, c.status, c.volumes, c.relocation_m) for c in run]  # noqa: E731
     assert outcome(pooled) == outcome(reference) == outcome(resumed)
@@ -121,9 +110,7 @@ def test_same_front_search_whatever_the_workers_and_after_an_interruption(tmp_pa
 
 @pytest.fixture(scope="module")
 def trade_off_run(tmp_path_factory, trade_off_file):
-    run_dir = tmp_path_factory.mktemp("front") / "run"
-    assert main(["optimise", str(trade_off_file), "--out", str(run_dir)]) == 0
-    return run_dir
+    return optimised_run(trade_off_file, tmp_path_factory.mktemp("front") / "run")
 
 
 def test_pareto_csv_is_the_front_of_every_admissible_candidate(trade_off_run):

@@ -16,7 +16,7 @@ from layout_opt.recording import Recorder, display_mesh
 from mss.evaluate import evaluate
 from mss.scene import load_scene
 from tests.layout_opt.conftest import MOVING_EXPERIMENT as EXPERIMENT
-from tests.layout_opt.conftest import write_experiment
+from tests.layout_opt.conftest import optimised_run, write_experiment
 
 
 
@@ -33,9 +33,7 @@ def rerun_home(tmp_path_factory):
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     folder = tmp_path_factory.mktemp("recorded")
-    experiment = write_experiment(folder, copy.deepcopy(EXPERIMENT))
-    assert main(["optimise", str(experiment), "--out", str(folder / "run")]) == 0
-    return folder / "run"
+    return optimised_run(write_experiment(folder, copy.deepcopy(EXPERIMENT)), folder / "run")
 
 
 def read(path) -> dict:

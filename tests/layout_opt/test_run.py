@@ -7,20 +7,10 @@ import numpy as np
 import pytest
 
 from layout_opt.cli import main
-from layout_opt.experiment import load_experiment
-from layout_opt.run import RunSettings, best_candidate, run_to_end
+from layout_opt.run import best_candidate
 from mss.evaluate import evaluate
 from mss.scene import load_scene
-from tests.layout_opt.conftest import SMALL_EXPERIMENT, write_experiment
-
-
-def run_in(run_dir, experiment_file, method="cmaes", budget=12, seed=3, workers=1, on_finish=None):
-    experiment, scene = load_experiment(experiment_file)
-    return run_to_end(experiment, scene, run_dir, RunSettings(method, budget, seed, workers), on_finish)
-
-
-def outcome(candidates):
-    return [(c.id, c.generation, c.values, c.status, c.volumes) for c in candidates]
+from tests.layout_opt.conftest import SMALL_EXPERIMENT, Interrupt, outcome, run_in, stop_after, write_experiment
 
 
 def test_baseline_is_candidate_zero_and_budget_counts_evaluations(tmp_path, experiment_file):
@@ -50,21 +40,10 @@ def test_same_candidates_whatever_the_workers(tmp_path, experiment_file):
     assert outcome(alone) == outcome(pooled)
 
 
-class Interrupt(Exception):
-    pass
-
-
 def test_resume_after_an_interruption_changes_nothing(tmp_path, experiment_file):
     reference = run_in(tmp_path / "whole", experiment_file)
-    seen = []
-
-    def stop_after_five(candidate, best):
-        seen.append(candidate.id)
-        if len(seen) == 5:
-            raise Interrupt
-
     with pytest.raises(Interrupt):
-        run_in(tmp_path / "cut", experiment_file, on_finish=stop_after_five)
+        run_in(tmp_path / "cut", experiment_file, on_finish=stop_after(5))
     resumed = run_in(tmp_path / "cut", experiment_file)
     assert outcome(resumed) == outcome(reference)
     assert best_candidate(resumed).id == best_candidate(reference).id

@@ -6,7 +6,7 @@ import sys
 
 from layout_opt.experiment import load_experiment
 from layout_opt.run import RunSettings, run_to_end
-from tests.layout_opt.test_run import outcome
+from tests.layout_opt.conftest import outcome
 
 
 def test_two_drivers_on_one_storage_give_the_single_driver_candidates(tmp_path, experiment_file):
