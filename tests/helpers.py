@@ -133,6 +133,22 @@ def write_scene(folder: Path, data: dict | None = None, text: str | None = None)
     return path
 
 
+DELETE = object()  # as the value given to `edited`: remove the key
+
+
+def edited(data: dict, keys, value) -> dict:
+    """A deep copy of `data` with the value at the key path `keys` replaced by `value` (or removed)."""
+    data = copy.deepcopy(data)
+    node = data
+    for key in keys[:-1]:
+        node = node[key]
+    if value is DELETE:
+        del node[keys[-1]]
+    else:
+        node[keys[-1]] = value
+    return data
+
+
 def write_file(path: Path, text: str) -> Path:
     path.write_text(text)
     return path

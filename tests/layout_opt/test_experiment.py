@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
-import yaml
 
 from layout_opt.design_space import DesignSpace
 from layout_opt.experiment import ExperimentError, load_experiment
 from mss.errors import InputFileError
+from tests.helpers import edited
 from tests.layout_opt.conftest import write_experiment
 
 EXPERIMENT = {
@@ -43,15 +43,6 @@ def test_only_scene_is_required(tmp_path):
     assert experiment.optimiser.method == "auto" and experiment.optimiser.budget == 300
 
 
-def _edited(path, value):
-    data = yaml.safe_load(yaml.safe_dump(EXPERIMENT))
-    node = data
-    for key in path[:-1]:
-        node = node[key]
-    node[path[-1]] = value
-    return data
-
-
 @pytest.mark.parametrize(
     "path, value, expected",
     [
@@ -68,7 +59,7 @@ def _edited(path, value):
     ],
 )
 def test_bad_experiments_are_refused_in_one_line(tmp_path, path, value, expected):
-    file = write_experiment(tmp_path, _edited(path, value))
+    file = write_experiment(tmp_path, edited(EXPERIMENT, path, value))
     with pytest.raises(ExperimentError) as caught:
         load_experiment(file)
     assert expected in str(caught.value) and "\n" not in str(caught.value)

@@ -6,7 +6,7 @@ import trimesh
 
 from mss.errors import SceneError
 from mss.scene import load_scene, save_scene
-from tests.helpers import scene_dict, write_scene
+from tests.helpers import DELETE, edited, scene_dict, write_scene
 
 
 def test_loads_the_contract_shape(scene_file):
@@ -39,22 +39,8 @@ def test_force_range_and_modified_copies(scene_file):
         scene.with_pulley_position("p9", [0, 0, 0])
 
 
-def _edit(path_keys, value):
-    data = scene_dict()
-    node = data
-    for key in path_keys[:-1]:
-        node = node[key]
-    if value is _DELETE:
-        del node[path_keys[-1]]
-    else:
-        node[path_keys[-1]] = value
-    return data
-
-
-_DELETE = object()
-
 BAD_SCENES = [
-    (("mss", "cable_diameter"), _DELETE, "mss.cable_diameter: required key is missing"),
+    (("mss", "cable_diameter"), DELETE, "mss.cable_diameter: required key is missing"),
     (("mss", "cable_diamter"), 0.02, "did you mean 'cable_diameter'"),
     (("mss", "cable_diameter"), "thick", "mss.cable_diameter"),
     (("mss", "cable_diameter"), -0.02, "mss.cable_diameter"),
@@ -77,7 +63,7 @@ BAD_SCENES = [
 
 @pytest.mark.parametrize("keys, value, expected", BAD_SCENES)
 def test_bad_scene_is_refused_with_one_line_naming_the_key(tmp_path, keys, value, expected):
-    path = write_scene(tmp_path, _edit(keys, value))
+    path = write_scene(tmp_path, edited(scene_dict(), keys, value))
     with pytest.raises(SceneError) as caught:
         load_scene(path)
     message = str(caught.value)
