@@ -1,5 +1,6 @@
-"""Shared test factories: scenes in memory (`make_mss`, `make_scene`) and as files, mesh files,
-a field-by-field comparison of results, and the bundled lab scene's path."""
+"""Shared test factories: scenes in memory (`make_mss`, `make_scene`, and the labs that the mss
+tests and the command tests of one feature share) and as files, mesh files, edited copies of
+mappings, a field-by-field comparison of results, and the bundled lab scene's path."""
 
 import copy
 from pathlib import Path
