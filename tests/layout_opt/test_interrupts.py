@@ -17,7 +17,7 @@ from layout_opt.journal import Journal
 from layout_opt.run import Run, RunSettings
 from layout_opt.run_dir import journal_url
 from tests.layout_opt.conftest import outcome, run_in, write_experiment
-from tests.layout_opt.test_kill import _finished, _optimise
+from tests.layout_opt.test_kill import _optimise
 
 ENV = os.environ | {"PYTHONPATH": os.getcwd()}
 
