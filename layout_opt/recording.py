@@ -12,9 +12,9 @@ frame: metres, right-handed, z up. Entity tree:
     lab/pulleys                Points3D, labelled                                    per candidate
     lab/cables                 LineStrips3D: every cable to a few feasible D positions
     lab/platform               Points3D: those D positions
-    lab/maps/collision         Mesh3D of W_c, coloured by the obstacle that blocks
+    lab/maps/collision/<name>  Mesh3D: where obstacle <name> blocks (W_c is their union), in its colour
     lab/maps/force             Mesh3D of W_f, coloured by the tension bound that binds
-    lab/feasible_points        Points3D: feasible D positions (every other grid layer in z)
+    lab/feasible_points        Points3D: feasible D positions (`review_maps.FEASIBLE_POINT_STRIDE`)
     lab/required_points        Points3D: the experiment's required_feasible points
     volumes/<key>              Scalars [m^3]: feasible_m3, best_m3, collision_infeasible_m3,
                                force_infeasible_m3
@@ -28,11 +28,19 @@ frame: metres, right-handed, z up. Entity tree:
 Time: the sequence timeline `candidate` (the candidate id; `evaluate --rrd` records id 0). A
 finished run shows its best candidate again one step after its last candidate (its layout, maps
 and text; no scalars), where the viewer opens. A rejected candidate (never evaluated) gets its
-text entry and parameter scalars only; an evaluated one gets everything above. Its volumes are
-and maps are those of the evaluation the objective used (its `MapView`, returned by the worker),
+text entry and parameter scalars only; an evaluated one gets everything above. Its volumes and
+maps are those of the evaluation the objective used (its `MapView`, returned by the worker),
 so they equal the journal's; only a layout the objective did not evaluate over the grid (its
 required points or paths failed), or a candidate of an earlier session of a resumed run, is
 evaluated here, by an `mss.evaluate.Evaluator` (which reuses what did not change).
+
+A recording that scales: candidates are recorded in id order whatever order the workers finish
+them in, so every entity's entries are sorted on the timeline; the 3D entities per candidate
+(pulleys, each map, feasible points) are logged only where they differ from the candidate
+before (the viewer shows the latest entry): with fixed pulleys the force map and the maps of
+the obstacles that do not move are logged once. Rows are cut into chunks every
+`CANDIDATES_PER_CHUNK` candidates, never by the clock, so the same run writes the same
+entities, times and values in the same chunks (only the recording id and row ids differ).
 """
 
 import hashlib
@@ -43,12 +51,13 @@ import numpy as np
 import rerun as rr
 import trimesh
 
-from mss import Evaluator, FeasibilityMaps, Scene, check_points, map_mesh, reported
+from mss import Evaluator, FeasibilityMaps, Scene, check_points, reported
 
 from .claims import process_alive
 from .colours import (
     CABLE_COLOURS,
     FEASIBLE_COLOUR,
+    MAP_ALPHA,
     NO_DISTRIBUTION_COLOUR,
     OBSTACLE_COLOURS,
     OVERLOAD_COLOUR,
@@ -63,37 +72,14 @@ from .journal import VOLUME_KEYS, Candidate
 from .map_view import MapView
 from .objective import objective_volumes, required_points
 from .review_blueprint import TIMELINE, review_blueprint
+from .review_maps import FEASIBLE_POINT_STRIDE, display_map, feasible_display_points
 
 APPLICATION_ID = "mss-layout"
 
-MAX_DISPLAY_FACES = 30_000  # per map mesh; beyond this it is decimated for display (finer grids)
-FEASIBLE_POINT_Z_STRIDE = 2  # feasible points of every other grid layer in z
+CANDIDATES_PER_CHUNK = 32  # rows are flushed into the file after every this many recorded candidates
 CABLE_TARGETS = ((0.5, 0.5), (0.25, 0.25), (0.75, 0.25), (0.75, 0.75), (0.25, 0.75))  # xy fractions of the box
 CABLE_TARGET_HEIGHT = 0.5  # fraction of the box height
 PULLEY_BOUND_THICKNESS = 0.05  # m: a pulley box along an axis that does not move
-
-def display_mesh(mesh: trimesh.Trimesh, max_faces: int = MAX_DISPLAY_FACES) -> trimesh.Trimesh:
-    """`mesh` with at most `max_faces` faces, by vertex clustering (for display only, not closed)."""
-    if len(mesh.faces) <= max_faces:
-        return mesh
-    vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
-    cell = 2.0 * float(mesh.edges_unique_length.mean())
-    while True:
-        keys = np.floor(vertices / cell).astype(np.int64)
-        _, cluster, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-        cluster = cluster.ravel()
-        merged = np.zeros((len(counts), 3))
-        np.add.at(merged, cluster, vertices)
-        merged /= counts[:, None]
-        new_faces = cluster[faces]
-        keep = (new_faces[:, 0] != new_faces[:, 1]) & (new_faces[:, 1] != new_faces[:, 2]) & (new_faces[:, 0] != new_faces[:, 2])
-        new_faces = new_faces[keep]
-        _, first = np.unique(np.sort(new_faces, axis=1), axis=0, return_index=True)
-        new_faces = new_faces[np.sort(first)]
-        if len(new_faces) <= max_faces:
-            return trimesh.Trimesh(merged, new_faces, process=False)
-        cell *= 1.5
-
 
 def cable_targets(maps: MapView) -> np.ndarray:
     """(K, 3), K <= 5: the feasible grid points nearest to fixed spots spread over the workspace."""
@@ -138,14 +124,15 @@ class Recorder:
         self.movable = list(space.movable_obstacles) if space is not None else []
         self._partial = self.path.with_name(f".{self.path.name}.partial-{os.getpid()}")
         _remove_dead_partials(self.path)
-        self._volumes: dict[int, float | None] = {}  # finished id -> feasible volume (status ok) or None
-        self._next_best = 0  # the first id whose best-so-far is not yet logged
+        self._waiting: dict[int, Candidate] = {}  # finished, not yet recorded (a lower id is still to come)
+        self._next_id = 0  # the id recorded next, in id order
         self._best: float | None = None
         self._best_candidate: Candidate | None = None  # the run's best, from `on_finish`
         self._best_view: MapView | None = None  # its maps, if evaluated in this session
-        self._shown: dict[str, dict[int, bytes]] = {}  # entity -> {id logged at: digest of what it shows}
+        self._shown: dict[str, bytes] = {}  # entity -> digest of what its latest entry shows
         self._recorded: set[int] = set()
-        self.rec = rr.RecordingStream(APPLICATION_ID)
+        # flushed by `record` every CANDIDATES_PER_CHUNK candidates (and at the end), never by the clock
+        self.rec = rr.RecordingStream(APPLICATION_ID, batcher_config=rr.ChunkBatcherConfig.NEVER())
         self.rec.set_log_time_enabled(False)
         self.rec.set_log_tick_enabled(False)
         with_front = experiment is not None and experiment.objective.trade_off is not None
@@ -171,9 +158,9 @@ class Recorder:
         for name, (low, high) in self._pulley_bounds().items():
             log(f"lab/pulley_bounds/{name}", rr.Boxes3D(mins=[low], sizes=[high - low], colors=[(200, 150, 0)],
                                                         fill_mode="majorwireframe", radii=0.01, labels=[f"{name} bounds"]), static=True)
-        for key in ("feasible_m3", "best_m3", *VOLUME_KEYS[1:]):
-            log(f"volumes/{key}", rr.SeriesLines(colors=[VOLUME_COLOURS.get(key, PLAIN_VOLUME_COLOUR)], names=[key]), static=True)
-        log("volumes/feasible_m3", rr.SeriesPoints(colors=[FEASIBLE_COLOUR], names=["feasible_m3"], marker_sizes=[3.0]), static=True)
+        points = {"feasible_m3": [rr.SeriesPoints(colors=[FEASIBLE_COLOUR], names=["feasible_m3"], marker_sizes=[3.0])]}
+        for key in ("feasible_m3", "best_m3", *VOLUME_KEYS[1:]):  # one row per entity: one chunk, whatever the batcher
+            log(f"volumes/{key}", rr.SeriesLines(colors=[VOLUME_COLOURS.get(key, PLAIN_VOLUME_COLOUR)], names=[key]), *points.get(key, []), static=True)
         for index, name in enumerate(self.space.names if self.space is not None else []):
             log(f"parameters/{name}", rr.SeriesLines(colors=[OBSTACLE_COLOURS[index % 10]], names=[name]), static=True)
         log("legend", rr.TextDocument(self._legend(), media_type=rr.MediaType.MARKDOWN), static=True)
@@ -186,7 +173,8 @@ class Recorder:
         return {name: box for name, box in self.space.position_bounds(PULLEY_BOUND_THICKNESS).items() if name in pulleys}
 
     def _legend(self) -> str:
-        lines = ["## Colours", "", "**Collision map** (W_c, where a cable or the platform touches an obstacle), by the obstacle that blocks:", ""]
+        lines = ["## Colours", "", "**Collision map** (W_c, where a cable or the platform touches an obstacle): one map per obstacle, "
+                 "where it blocks whatever the others do, in its colour:", ""]
         for index, obstacle in enumerate(self.scene.obstacles):
             lines.append(f"- {obstacle.name}: rgb{obstacle_colour(index)}" + (" (movable)" if obstacle.name in self.movable else ""))
         lines += [
@@ -194,7 +182,7 @@ class Recorder:
             f"- blue rgb{SLACK_COLOUR}: f_min (a cable would go slack)",
             f"- red rgb{OVERLOAD_COLOUR}: f_max (a cable would be overloaded)",
             f"- grey rgb{NO_DISTRIBUTION_COLOUR}: no distribution at all",
-            "", f"**Feasible points**: green, every {FEASIBLE_POINT_Z_STRIDE}nd grid layer in z. "
+            "", "**Feasible points**: green, every {} grid point in x, {} in y and {} in z. ".format(*FEASIBLE_POINT_STRIDE) +
             "**Cables**: the cables to up to five feasible D positions spread over the workspace.",
             "", "Time: the `candidate` timeline is the candidate id. A rejected candidate was never evaluated: "
             "it has its text and parameters only, and the 3D view still shows the last evaluated candidate.",
@@ -204,10 +192,27 @@ class Recorder:
     # --- one candidate -------------------------------------------------------------------------
 
     def on_finish(self, candidate: Candidate, best=None) -> None:
-        """The `Run.on_finish` callback: record `candidate` (its layout rebuilt from the design space)."""
+        """The `Run.on_finish` callback. Candidates finish in any order (parallel workers); each is
+        recorded once every lower id is, so the file does not depend on the workers' timing. The
+        first candidate of a later generation releases what still waits of the earlier ones (an
+        id missing there is another driver's), and so does `close`."""
         self._best_candidate = best
         if best is not None and best.id == candidate.id:
             self._best_view = candidate.view
+        if self._waiting and candidate.generation > max(c.generation for c in self._waiting.values()):
+            self._release(everything=True)
+        self._waiting[candidate.id] = candidate
+        self._release()
+
+    def _release(self, everything: bool = False) -> None:
+        """Record the waiting candidates in id order: those next in line, or `everything`."""
+        while self._waiting and (everything or self._next_id in self._waiting):
+            candidate = self._waiting.pop(min(self._waiting))
+            self._record_candidate(candidate)
+            self._next_id = candidate.id + 1
+
+    def _record_candidate(self, candidate: Candidate) -> None:
+        """Record `candidate` (its layout rebuilt from the design space)."""
         layout = None
         if candidate.evaluated:
             layout = self.space.layout(candidate.values, baseline=candidate.id == 0)
@@ -220,7 +225,8 @@ class Recorder:
     def record(self, candidate_id: int, values, status: str, layout: Scene | None, view: MapView | None = None,
                generation: int | None = None, violation: float = 0.0, has_volumes: bool = True,
                relocation: float | None = None, detail: str = "") -> dict | None:
-        """Log candidate `candidate_id`. `layout` None: not evaluated (rejected). Returns its volumes [m^3].
+        """Log candidate `candidate_id` (in id order). `layout` None: not evaluated (rejected).
+        Returns its volumes [m^3].
 
         `view`: its maps if already computed (else evaluated here). `has_volumes`:
         the objective gave it a volume (false for a candidate whose required points fail).
@@ -236,7 +242,7 @@ class Recorder:
         volumes = None
         if layout is not None:
             view = view if view is not None else MapView.of(self.evaluator.evaluate(layout))
-            volumes = self._log_layout(int(candidate_id), layout, view, status)
+            volumes = self._log_layout(layout, view, status)
             if has_volumes:
                 for key, value in volumes.items():
                     rec.log(f"volumes/{key}", rr.Scalars(value))
@@ -246,76 +252,82 @@ class Recorder:
         rec.log("candidate", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN))
         self._log_best(int(candidate_id), volumes["feasible_m3"] if volumes is not None and status == "ok" else None)
         self._recorded.add(int(candidate_id))
+        if len(self._recorded) % CANDIDATES_PER_CHUNK == 0:
+            rec.flush()
         return volumes
 
     def _log_best(self, candidate_id: int, volume: float | None) -> None:
-        """Best feasible volume over ids <= k, logged at k once every id up to k has finished."""
-        self._volumes[candidate_id] = volume
-        while self._next_best in self._volumes:
-            value = self._volumes.pop(self._next_best)
-            if value is not None and (self._best is None or value > self._best):
-                self._best = value
-                self.rec.set_time(TIMELINE, sequence=self._next_best)
-                self.rec.log("best", rr.TextDocument(
-                    f"## Best so far: candidate {self._next_best}\n\nfeasible {value:.3f} m^3", media_type=rr.MediaType.MARKDOWN))
-            if self._best is not None:
-                self.rec.set_time(TIMELINE, sequence=self._next_best)
-                self.rec.log("volumes/best_m3", rr.Scalars(self._best))
-            self._next_best += 1
+        """The best feasible volume over ids <= `candidate_id` (candidates come in id order)."""
+        if volume is not None and (self._best is None or volume > self._best):
+            self._best = volume
+            self.rec.log("best", rr.TextDocument(
+                f"## Best so far: candidate {candidate_id}\n\nfeasible {volume:.3f} m^3", media_type=rr.MediaType.MARKDOWN))
+        if self._best is not None:
+            self.rec.log("volumes/best_m3", rr.Scalars(self._best))
 
-    def _log_layout(self, candidate_id: int, layout: Scene, maps: MapView, status: str) -> dict:
+    def _log_layout(self, layout: Scene, maps: MapView, status: str) -> dict:
         log = self.rec.log
         for name in self.movable:
             transform = layout.obstacle(name).transform
             log(f"lab/obstacles/{name}", rr.Transform3D(translation=transform[:3, 3], mat3x3=transform[:3, :3]))
         pulleys = layout.mss.pulley_positions
         names = [p.name for p in layout.mss.pulleys]
-        log("lab/pulleys", rr.Points3D(pulleys, radii=0.06, colors=[CABLE_COLOURS[i % len(CABLE_COLOURS)] for i in range(len(pulleys))],
-                                       labels=names, show_labels=True))
+        if self._changed("lab/pulleys", pulleys):
+            log("lab/pulleys", rr.Points3D(pulleys, radii=0.06, colors=[CABLE_COLOURS[i % len(CABLE_COLOURS)] for i in range(len(pulleys))],
+                                           labels=names, show_labels=True))
         targets = cable_targets(maps)
         strips = [np.array([d, p]) for d in targets for p in pulleys]
         colours = [CABLE_COLOURS[i % len(CABLE_COLOURS)] for _ in targets for i in range(len(pulleys))]
         log("lab/cables", rr.LineStrips3D(strips, radii=max(layout.mss.cable_radius, 0.005), colors=colours))
         log("lab/platform", rr.Points3D(targets, radii=max(layout.mss.platform_radius, 0.02), colors=[(20, 20, 20)]))
-        self._log_maps(candidate_id, maps)
+        self._log_maps(maps)
         if self.experiment is not None and self.experiment.constraints.required_feasible:
             self._log_required(layout, status)
         region = self.experiment.objective.region if self.experiment is not None else None
         return objective_volumes(maps, region)
 
-    def _changed(self, entity: str, candidate_id: int, *arrays) -> bool:
-        """Whether `entity` must be logged at `candidate_id` to show `arrays`.
-
-        Not if the viewer's latest-at value there (the entry at the greatest earlier id) already
-        shows them and no id in between is still to come (candidates may finish out of order).
-        """
+    def _changed(self, entity: str, *arrays) -> bool:
+        """Whether `entity` must be logged to show `arrays`: not if its latest entry (at the
+        candidate before, as candidates come in id order) already shows them."""
         digest = hashlib.blake2b(digest_size=16)
         for array in arrays:
             digest.update(np.ascontiguousarray(array).tobytes())
         key = digest.digest()
-        history = self._shown.setdefault(entity, {})
-        earlier = [i for i in history if i < candidate_id]
-        if earlier:
-            latest = max(earlier)
-            if history[latest] == key and all(i in self._recorded for i in range(latest + 1, candidate_id)):
-                return False
-        history[candidate_id] = key
+        if self._shown.get(entity) == key:
+            return False
+        self._shown[entity] = key
         return True
 
-    def _log_maps(self, candidate_id: int, maps: MapView) -> None:
-        """The collision and force maps and the feasible points, each only when it changed
-        (the viewer shows the latest one logged at or before a candidate)."""
-        log = self.rec.log
+    def _log_maps(self, maps: MapView) -> None:
+        """The collision map (per obstacle), the force map and the feasible points, each only when
+        it changed (the viewer shows the latest one logged at or before a candidate)."""
         for condition in reported():
-            entity, causes = f"lab/maps/{condition.name}", maps.causes[condition.name]
-            if not self._changed(entity, candidate_id, maps.failing_bits[condition.name], *(() if causes is None else (causes,))):
-                continue
-            mesh = display_mesh(map_mesh(maps.grid, maps.failing(condition.name)))
-            log(entity, _mesh3d(mesh, map_colours(maps, condition.name, mesh.vertices)) if len(mesh.faces) else rr.Clear(recursive=False))
-        if self._changed("lab/feasible_points", candidate_id, maps.feasible_bits):
-            layers = np.arange(maps.grid.shape[2]) % FEASIBLE_POINT_Z_STRIDE == 0
-            shown = maps.feasible & np.tile(layers, maps.grid.shape[0] * maps.grid.shape[1])
-            log("lab/feasible_points", rr.Points3D(maps.points[shown].astype(np.float32), radii=0.02, colors=[FEASIBLE_COLOUR]))
+            per_obstacle = maps.failing_by_obstacle(condition.name)
+            if per_obstacle is not None:
+                for index, (obstacle, mask) in enumerate(per_obstacle.items()):
+                    self._log_map(f"lab/maps/{condition.name}/{obstacle}", maps, mask, np.packbits(mask),
+                                  albedo=(*obstacle_colour(index), MAP_ALPHA))
+            else:
+                causes = maps.causes[condition.name]
+                self._log_map(f"lab/maps/{condition.name}", maps, maps.failing(condition.name), maps.failing_bits[condition.name],
+                              *(() if causes is None else (causes,)), coloured_by=condition.name)
+        if self._changed("lab/feasible_points", maps.feasible_bits):
+            shown = feasible_display_points(maps.grid, maps.feasible)
+            self.rec.log("lab/feasible_points", rr.Points3D(shown, radii=0.02, colors=[FEASIBLE_COLOUR]))
+
+    def _log_map(self, entity: str, maps: MapView, mask, *key, albedo=None, coloured_by: str | None = None) -> None:
+        """The map of `mask` at `entity` if `key` (arrays) differs from its latest entry; one
+        colour (`albedo`) or coloured by cause (`coloured_by`, a condition name)."""
+        before = entity in self._shown
+        if not self._changed(entity, *key):
+            return
+        mesh = display_map(maps.grid, mask)
+        if not len(mesh.faces):
+            if before:  # nothing to clear at an entity never logged
+                self.rec.log(entity, rr.Clear(recursive=False))
+            return
+        colours = None if coloured_by is None else map_colours(maps, coloured_by, mesh.vertices)
+        self.rec.log(entity, _mesh3d(mesh, colours, albedo))
 
     def _log_required(self, layout: Scene, status: str) -> None:
         """The required points: all feasible if the candidate passed them, else checked here."""
@@ -358,6 +370,7 @@ class Recorder:
         final blueprint, finish the file and move it into place."""
         if self.rec is None:
             return
+        self._release(everything=True)
         best = self._best_candidate
         if best is not None and self._recorded:
             self._show_best_again(best, max(self._recorded) + 1)
@@ -370,7 +383,7 @@ class Recorder:
         self.rec.set_time(TIMELINE, sequence=review_time)
         layout = self.space.layout(best.values, baseline=best.id == 0)
         view = self._best_view if self._best_view is not None else MapView.of(self.evaluator.evaluate(layout))
-        volumes = self._log_layout(review_time, layout, view, best.status)
+        volumes = self._log_layout(layout, view, best.status)
         text = self._text(best.id, best.generation, self.space.names, best.values, best.status, best.violation, volumes, True,
                           best.relocation_m, best.detail)
         self.rec.log("candidate", rr.TextDocument(

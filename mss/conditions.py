@@ -68,6 +68,11 @@ class Condition:
         """(N,) int: what causes the failure at each point (for colouring its map), or None."""
         return None
 
+    def per_obstacle(self, result) -> np.ndarray | None:
+        """(N, n_obstacles) bool: where each obstacle, whatever the others, makes it fail (its map
+        drawn per obstacle, so an obstacle that does not move keeps its part), or None."""
+        return None
+
 
 def _pulleys(scene) -> tuple:
     return tuple(p.position for p in scene.mss.pulleys)
@@ -149,6 +154,9 @@ class CollisionFree(Condition):
 
     def attribution(self, result):
         return result.blocking_obstacle
+
+    def per_obstacle(self, result):
+        return result.blocked
 
 
 def _compact(column: np.ndarray) -> np.ndarray:

@@ -9,11 +9,12 @@ import trimesh
 from rerun.chunk import RrdReader
 
 from layout_opt.cli import main
-from layout_opt.design_space import DesignSpace
-from layout_opt.experiment import load_experiment
+from layout_opt.colours import obstacle_colour
+from layout_opt.map_view import MapView
 from layout_opt.run_dir import open_run
-from layout_opt.recording import Recorder, display_mesh
-from mss.evaluate import evaluate
+from layout_opt.recording import Recorder
+from layout_opt.review_maps import display_map, display_mesh
+from mss.evaluate import Evaluator, evaluate
 from mss.scene import load_scene
 from tests.layout_opt.conftest import MOVING_EXPERIMENT as EXPERIMENT
 from tests.layout_opt.conftest import optimised_run, write_experiment
@@ -60,7 +61,8 @@ def test_recording_has_the_entities_and_the_candidate_timeline(run_dir):
         "/lab", "/lab/workspace", "/lab/obstacles/block", "/lab/obstacles/table", "/lab/pulley_bounds/p1", "/legend",
     }
     per_candidate = {
-        "/lab/pulleys", "/lab/cables", "/lab/platform", "/lab/maps/collision", "/lab/maps/force", "/lab/feasible_points",
+        "/lab/pulleys", "/lab/cables", "/lab/platform", "/lab/maps/collision/block", "/lab/maps/collision/table",
+        "/lab/maps/force", "/lab/feasible_points",
         "/lab/obstacles/block", "/volumes/feasible_m3", "/volumes/best_m3", "/parameters/block.x", "/parameters/p1.z", "/candidate",
     }
     assert static | per_candidate <= set(rows)
@@ -93,7 +95,7 @@ def test_logged_volumes_equal_the_journal(run_dir):
     parameters = scalars(rows, "/parameters/block.x")
     for c in rejected:
         assert c.status in texts[c.id] and parameters[c.id] == c.values[0]
-        assert all(time != c.id for entity in ("/lab/cables", "/lab/pulleys", "/lab/maps/collision") for time, _ in rows[entity])
+        assert all(time != c.id for entity in ("/lab/cables", "/lab/pulleys", "/lab/maps/collision/block") for time, _ in rows[entity])
     best, running = scalars(rows, "/volumes/best_m3"), None
     for c in candidates:
         if c.status == "ok":
@@ -101,13 +103,34 @@ def test_logged_volumes_equal_the_journal(run_dir):
         assert best.get(c.id) == running
 
 
-def test_maps_are_coloured_by_cause_and_on_the_timeline(run_dir):
+def latest_at(rows, entity, time):
+    """The viewer's value of `entity` at `time`: its latest entry at or before it (None: none, or cleared)."""
+    earlier = [(t, v) for t, v in rows[entity] if t is not None and t <= time]
+    if not earlier:
+        return None
+    values = max(earlier, key=lambda entry: entry[0])[1]
+    return None if "Clear:is_recursive" in values else values
+
+
+def test_every_evaluated_candidate_shows_its_own_maps(run_dir):
+    """At each evaluated candidate the viewer shows that candidate's collision map (per obstacle,
+    in the obstacle's colour) and force map (coloured by cause), as drawn from its evaluation."""
     rows = read(run_dir / "recording.rrd")
-    maps = [(t, v) for t, v in rows["/lab/maps/collision"] if t is not None]
-    assert maps and maps[0][0] == 0
-    for _, values in maps:
-        positions, colours = values["Mesh3D:vertex_positions"], values["Mesh3D:vertex_colors"]
-        assert len(positions) == len(colours) and len(values["Mesh3D:triangle_indices"]) > 0
+    view = open_run(run_dir)
+    evaluator = Evaluator()
+    for candidate in [c for c in view.candidates if c.evaluated]:
+        maps = MapView.of(evaluator.evaluate(view.space.layout(candidate.values, baseline=candidate.id == 0)))
+        for index, (obstacle, mask) in enumerate(maps.failing_by_obstacle("collision").items()):
+            shown, expected = latest_at(rows, f"/lab/maps/collision/{obstacle}", candidate.id), display_map(maps.grid, mask)
+            if not len(expected.faces):
+                assert shown is None, (candidate.id, obstacle)
+                continue
+            np.testing.assert_allclose(shown["Mesh3D:vertex_positions"], expected.vertices, atol=1e-5)
+            assert shown["Mesh3D:triangle_indices"] == expected.faces.tolist()
+            assert shown["Mesh3D:albedo_factor"][0] >> 8 == int.from_bytes(bytes(obstacle_colour(index)), "big")
+        shown, expected = latest_at(rows, "/lab/maps/force", candidate.id), display_map(maps.grid, maps.failing("force"))
+        np.testing.assert_allclose(shown["Mesh3D:vertex_positions"], expected.vertices, atol=1e-5)
+        assert len(shown["Mesh3D:vertex_colors"]) == len(expected.vertices)
     # the pulley p1 moves, so the force map changes with (almost) every candidate
     assert len([t for t, _ in rows["/lab/maps/force"] if t is not None]) >= 2
 
@@ -124,23 +147,8 @@ def test_evaluate_records_one_scene_as_candidate_zero(tmp_path, scene_file):
     assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "out"), "--rrd", str(rrd), "--maps", "grid"]) == 0
     rows = read(rrd)
     assert scalars(rows, "/volumes/feasible_m3") == {0: evaluate(load_scene(scene_file)).volumes["feasible"]}
-    assert {"/lab/maps/collision", "/lab/maps/force", "/lab/feasible_points", "/candidate"} <= set(rows)
+    assert {"/lab/maps/collision/block", "/lab/maps/collision/table", "/lab/maps/force", "/lab/feasible_points", "/candidate"} <= set(rows)
     assert main(["evaluate", str(scene_file), "--out", str(tmp_path / "out"), "--rrd", str(tmp_path)]) == 2
-
-
-def test_out_of_order_candidates_show_their_own_maps(tmp_path, rerun_home):
-    """Parallel workers finish out of order: an unchanged map is skipped only when that is safe."""
-    experiment, scene = load_experiment(write_experiment(tmp_path, copy.deepcopy(EXPERIMENT)))
-    space = DesignSpace.from_experiment(experiment, scene)
-    moved = space.layout([4.0, 1.5, 0.0, 3.5])
-    path = tmp_path / "order.rrd"
-    with Recorder(path, scene, space, experiment) as recorder:
-        recorder.record(0, space.baseline, "ok", scene)
-        recorder.record(2, space.baseline, "ok", scene)  # same maps as 0, but 1 is still to come
-        recorder.record(1, [4.0, 1.5, 0.0, 3.5], "ok", moved)
-        recorder.record(3, space.baseline, "ok", scene)  # same as 2, nothing in between: skipped
-    times = [t for t, _ in read(path)["/lab/maps/collision"] if t is not None]
-    assert sorted(times) == [0, 1, 2]
 
 
 def test_display_mesh_decimates_large_meshes_only():
