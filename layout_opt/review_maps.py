@@ -29,7 +29,7 @@ def merged_flat(mesh: trimesh.Trimesh, spacing) -> trimesh.Trimesh:
         return mesh
     spacing = np.asarray(spacing, float)
     vertices, faces = fast_simplification.simplify(np.asarray(mesh.vertices) / spacing, np.asarray(mesh.faces), lossless=True)
-    return trimesh.Trimesh(vertices * spacing, faces, process=True)
+    return trimesh.Trimesh(vertices * spacing, faces, process=False)  # merging vertices would pinch touching parts
 
 
 def display_mesh(mesh: trimesh.Trimesh, max_faces: int = MAX_DISPLAY_FACES) -> trimesh.Trimesh:

@@ -28,6 +28,12 @@ def test_the_view_holds_what_the_maps_show(scene_file):
         assert np.array_equal(view.attribution(condition.name)[failing], attribution[failing])
         assert (view.attribution(condition.name)[~failing] == -1).all()
     assert view.volumes == {c.set_name: maps.volumes[c.set_name] for c in reported()}
+    per_obstacle = view.failing_by_obstacle("collision")  # drawn per obstacle: where each one blocks
+    assert list(per_obstacle) == list(maps.obstacle_names)
+    for column, mask in zip(maps.results["collision"].blocked.T, per_obstacle.values()):
+        assert np.array_equal(mask, column)
+    assert np.array_equal(np.any(list(per_obstacle.values()), axis=0), view.failing("collision"))
+    assert view.failing_by_obstacle("force") is None
 
 
 @settings(max_examples=25, deadline=None)
