@@ -9,7 +9,7 @@ frame: metres, right-handed, z up. Entity tree:
     lab/obstacles/<name>       Mesh3D; a fixed obstacle in the lab frame (static), a movable one
                                in its body frame (static) under a Transform3D per candidate
     lab/pulley_bounds/<name>   Boxes3D: the search bounds of a movable pulley          static
-    lab/pulleys                Points3D, labelled                                    per candidate
+    lab/pulleys                Points3D, labelled                        per candidate, where they move
     lab/cables                 LineStrips3D: every cable to a few feasible D positions
     lab/platform               Points3D: those D positions
     lab/maps/collision/<name>  Mesh3D: where obstacle <name> blocks (W_c is their union), in its colour

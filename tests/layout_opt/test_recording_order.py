@@ -8,11 +8,10 @@ import random
 import pytest
 from rerun.chunk import RrdReader
 
-from layout_opt.cli import main
 from layout_opt.recording import Recorder
 from layout_opt.run import best_candidate
 from layout_opt.run_dir import open_run
-from tests.layout_opt.conftest import SMALL_EXPERIMENT, write_experiment
+from tests.layout_opt.conftest import SMALL_EXPERIMENT, optimised_run, write_experiment
 from tests.layout_opt.test_recording import rerun_home  # noqa: F401 - rerun's files out of the user's folders
 
 MAX_BYTES_PER_CANDIDATE = 20_000  # on this coarse scene (1,452 grid points); the old recording took about 33 kB
@@ -23,10 +22,7 @@ def twin_runs(tmp_path_factory):
     """The same search twice on a pool of two workers (candidates may finish out of order)."""
     folder = tmp_path_factory.mktemp("twins")
     experiment = write_experiment(folder, copy.deepcopy(SMALL_EXPERIMENT))
-    runs = [folder / "run_a", folder / "run_b"]
-    for run in runs:
-        assert main(["optimise", str(experiment), "--out", str(run), "--workers", "2"]) == 0
-    return experiment, runs
+    return experiment, [optimised_run(experiment, folder / name, "--workers", "2") for name in ("run_a", "run_b")]
 
 
 def content(path) -> list[tuple[str, dict]]:
