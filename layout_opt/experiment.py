@@ -11,8 +11,8 @@ from pydantic import Field, PrivateAttr, model_validator
 from mss import FileModel, InputFileError, Real, Scene, SceneError, load_scene, read_yaml_mapping, validate
 
 from .design_space import DesignSpace
+from .optimisers import METHODS
 from .required_paths import PathRequirement, RequiredPath, load_required_paths
-from .run_settings import METHODS
 
 Bound = Real | tuple[Real, Real]  # a range [low, high], or a bare number that fixes the axis
 

@@ -66,23 +66,24 @@ def check_settings(settings: RunSettings, overrides: dict, experiment_path: Path
 def resumed_settings(run_dir: Path, info: dict, file_settings: RunSettings, overrides: dict, storage: str | None, console: Console):
     """(settings, storage) of a resume: those of run.json; a flag that differs is refused, except a
     larger --budget (an extension, announced; not for an optimiser that plans by the budget)."""
-    from .optimisers import OPTIMISERS
+    from .optimisers import optimiser_class
 
     stored = RunSettings(**info["settings"])
     settings = stored
     for key, value in overrides.items():
         old = getattr(stored, key)
+        plans_by_budget = key == "budget" and optimiser_class(stored.method).plans_by_budget
         if value == old or key not in RESUMABLE:
             settings = dataclasses.replace(settings, **{key: value})
-        elif key == "budget" and value > old and not OPTIMISERS[stored.method].plans_by_budget:
+        elif key == "budget" and value > old and not plans_by_budget:
             console.print(f"extending the run in {run_dir}: budget {old} -> {value}")
             settings = dataclasses.replace(settings, budget=value)
         else:
             raise RunSettingsError(
                 f"--{key} {value}: the run in {run_dir} was made with {key} {old} ({files.RUN_INFO}); "
                 f"resume without --{key} (or with --{key} {old}), or start a new RUN_DIR"
-                + (" (a larger --budget extends it)" if key == "budget" and not OPTIMISERS[stored.method].plans_by_budget else "")
-                + (f"; {stored.method} plans its stages by the budget, so its runs cannot be extended" if key == "budget" and OPTIMISERS[stored.method].plans_by_budget else "")
+                + (" (a larger --budget extends it)" if key == "budget" and not plans_by_budget else "")
+                + (f"; {stored.method} plans its stages by the budget, so its runs cannot be extended" if key == "budget" and plans_by_budget else "")
             )
     ignored = [f"{k} {getattr(file_settings, k)}" for k in RESUMABLE if k not in overrides and getattr(file_settings, k) != getattr(stored, k)]
     if ignored:

@@ -6,9 +6,8 @@ that is no run refused) without importing Optuna or the evaluator.
 
 from dataclasses import dataclass
 
-# The names a run's settings may take, listed once (the experiment file, the flags and the
-# registries `layout_opt.optimisers.OPTIMISERS` and `make_executor` check against these).
-METHODS = ("auto", "cmaes", "exhaustive", "refine", "motpe", "nsga2")
+# The executors a run may use, listed once (the experiment file, the flags and `make_executor`
+# check against these); the methods are `layout_opt.optimisers.METHODS`.
 EXECUTORS = ("local", "dask")
 
 

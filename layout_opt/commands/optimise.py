@@ -7,7 +7,8 @@ from rich.console import Console
 from mss import DEFAULT_MAX_POINTS
 
 from ..errors import UsageError
-from ..run_settings import EXECUTORS, METHODS
+from ..optimisers import METHODS
+from ..run_settings import EXECUTORS
 from .outcome import add_json_flag
 
 

@@ -1,17 +1,20 @@
 """The default search, auto: admissible proposals, stages, and the run guarantees it keeps."""
 
 import copy
+import importlib
+import inspect
+import pkgutil
 
 import pytest
 
+from layout_opt import optimisers
 from layout_opt.cli import main
 from layout_opt.constraints import first_violation
 from layout_opt.design_space import DesignSpace
 from layout_opt.experiment import load_experiment
-from layout_opt.optimisers import OPTIMISERS, Told
+from layout_opt.optimisers import METHODS, OPTIMISERS, Optimiser, Told, optimiser_class
 from layout_opt.optimisers.auto import Plan
 from layout_opt.optimisers.cma_es import CmaEs
-from layout_opt.run_settings import METHODS
 from layout_opt.run import best_candidate
 from tests.layout_opt.conftest import AUTO_EXPERIMENT, outcome, run_in, write_experiment
 
@@ -91,7 +94,16 @@ def test_a_run_of_auto_is_not_extended_by_a_larger_budget(tmp_path, auto_file, c
     assert "auto plans its stages by the budget" in capsys.readouterr().err
 
 
-def test_the_method_names_are_the_optimisers():
-    """The experiment file and --method accept METHODS; each names one optimiser, and each optimiser is named
-    (so test_optimiser_contract.py, over METHODS, holds every optimiser to the contract)."""
-    assert sorted(METHODS) == sorted(OPTIMISERS)
+def test_every_optimiser_of_the_package_is_named_once_by_its_method():
+    """OPTIMISERS (read without importing an optimiser) names each optimiser class that the
+    package's modules define, under the class's own name; METHODS are those names (so
+    test_optimiser_contract.py, over METHODS, holds every optimiser to the contract)."""
+    found = {}
+    for module in pkgutil.iter_modules(optimisers.__path__):
+        for _, cls in inspect.getmembers(importlib.import_module(f"{optimisers.__name__}.{module.name}"), inspect.isclass):
+            if issubclass(cls, Optimiser) and cls is not Optimiser and "name" in vars(cls):
+                found[cls.name] = cls
+    assert found == {method: optimiser_class(method) for method in OPTIMISERS}
+    assert METHODS == tuple(OPTIMISERS)
+    with pytest.raises(ValueError, match="choose one of: auto, cmaes"):
+        optimiser_class("no_such_method")

@@ -13,9 +13,8 @@ import pytest
 from layout_opt.constraints import first_violation
 from layout_opt.design_space import DesignSpace
 from layout_opt.experiment import load_experiment
-from layout_opt.optimisers import Told, make_optimiser
+from layout_opt.optimisers import METHODS, Told, make_optimiser
 from layout_opt.optimisers.auto import Plan
-from layout_opt.run_settings import METHODS
 from tests.layout_opt.conftest import AUTO_EXPERIMENT, write_experiment
 
 BUDGET, SEED = 30, 7  # auto: generation 1 samples, generation 2 searches
