@@ -178,13 +178,15 @@ class Evaluator:
     Each condition says what its result depends on (`Condition.check_kept`): the tension field
     on the pulleys, limits and force only; the reachable mask on the pulleys and cable length
     limits; an obstacle's collision column on that obstacle and the MSS geometry only. All are
-    kept (least recently used first out, `capacity` entries per condition; columns as int8) and
-    the result equals a fresh `evaluate`. `hits` counts reuses by kind.
+    kept (least recently used first out, `capacity` entries per condition; columns as int8), and
+    so is the grid with its points; the result equals a fresh `evaluate`. `hits` counts reuses
+    by kind.
     """
 
     def __init__(self, capacity: int = 64):
         self.capacity = capacity
         self._kept = {c.name: OrderedDict() for c in CONDITIONS}
+        self._grids = OrderedDict()  # grid key -> WorkspaceGrid, whose points every layout shares
         self.hits = Counter()
 
     def _keep(self, store: OrderedDict, key, compute, counter: str | None = None):
@@ -201,9 +203,9 @@ class Evaluator:
 
     def evaluate(self, scene: Scene) -> FeasibilityMaps:
         watch = Stopwatch()
-        grid = workspace_grid(scene.workspace)
-        points = grid.points
         grid_key = (scene.workspace.min, scene.workspace.max, scene.workspace.spacing)
+        grid = self._keep(self._grids, grid_key, lambda: workspace_grid(scene.workspace))
+        points = grid.points
         cables = _cable_field(scene, points)  # computed at most once, only when a result is not kept
         results = {}
         for c in CONDITIONS:

@@ -4,12 +4,13 @@ Rule (DESIGN.md): along each axis n = floor((max - min) / spacing + 1e-6) and th
 min + k * spacing, k = 0..n; points in meshgrid "ij" order, x slowest. A set's volume is the
 fraction of grid points in it times the box volume prod(max - min).
 
-The points of a grid are built once per grid (a small cache keyed on the axes) and handed out
-read-only: a layout search evaluates the same grid thousands of times.
+The points of a grid are built once per `WorkspaceGrid`, on first use, kept with it and handed out
+read-only; a layout search evaluates the same grid thousands of times, and its `Evaluator` keeps
+the grid.
 """
 
-from functools import lru_cache
-from typing import NamedTuple
+from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -18,7 +19,8 @@ from .errors import SceneError
 GRID_ROUNDING = 1e-6  # in steps: a spacing that divides the length within this gives both ends
 
 
-class WorkspaceGrid(NamedTuple):
+@dataclass(frozen=True, eq=False)
+class WorkspaceGrid:
     axes: tuple  # three 1-D arrays of coordinates [m]
     box_min: np.ndarray  # (3,) [m]
     box_max: np.ndarray  # (3,) [m]
@@ -32,10 +34,17 @@ class WorkspaceGrid(NamedTuple):
     def count(self) -> int:
         return int(np.prod(self.shape))
 
-    @property
+    @cached_property
     def points(self) -> np.ndarray:
-        """(N, 3) grid points in "ij" order, x slowest (read-only, shared between calls)."""
-        return _grid_points(tuple(np.asarray(axis, dtype=float).tobytes() for axis in self.axes))
+        """(N, 3) grid points in "ij" order, x slowest (read-only, built once per grid)."""
+        mesh = np.meshgrid(*(np.asarray(axis, dtype=float) for axis in self.axes), indexing="ij")
+        points = np.stack([m.ravel() for m in mesh], axis=1)
+        points.flags.writeable = False
+        return points
+
+    def __getstate__(self):
+        """Pickled without its points (rebuilt on use): a worker's result stays small."""
+        return {key: value for key, value in vars(self).items() if key != "points"}
 
     @property
     def box_volume(self) -> float:
@@ -46,15 +55,6 @@ class WorkspaceGrid(NamedTuple):
         """[m^3] of the set of grid points where `mask` (N,) is true."""
         mask = np.asarray(mask, dtype=bool)
         return self.box_volume * float(mask.sum()) / mask.size
-
-
-@lru_cache(maxsize=8)
-def _grid_points(axes_bytes: tuple[bytes, bytes, bytes]) -> np.ndarray:
-    axes = [np.frombuffer(data, dtype=float) for data in axes_bytes]
-    mesh = np.meshgrid(*axes, indexing="ij")
-    points = np.stack([m.ravel() for m in mesh], axis=1)
-    points.flags.writeable = False
-    return points
 
 
 def grid_counts(box_min, box_max, spacing) -> np.ndarray:

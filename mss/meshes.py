@@ -6,13 +6,12 @@ the obstacle's own frame, scaled, as `trimesh.Trimesh`; treat them as read-only 
 
 A loaded mesh travels as a `MeshBody`: the mesh and its `MeshStructures`, the structures the
 checks derive from it (FCL surface, embree scenes, voxel grids, convex pieces), built on first
-use and kept with it. The file loader keeps the bodies of recently read files (keyed on path,
-scale, modification time and size), so every obstacle made from one file, at any pose, shares
-one body and builds each structure once.
+use and kept with it. There is no cache of files: each call reads the file, and the scene keeps
+the body (`mss.scene.Obstacle.mesh_body`), so every obstacle of a loaded scene made from one file,
+and every copy of it at any pose, shares one body and builds each structure once.
 """
 
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
@@ -70,7 +69,7 @@ def load_mesh(path: Path, scale: float, file, key: str) -> "trimesh.Trimesh":
 
 
 def load_mesh_body(path: Path, scale: float, file, key: str) -> MeshBody:
-    """The `MeshBody` of `load_mesh`: the same body for the same unchanged file and scale."""
+    """The `MeshBody` of `load_mesh`, read from the file (a new body each call)."""
     path = Path(path)
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise SceneError(file, key, "is not an STL, OBJ or PLY file", "convert it")
@@ -80,7 +79,7 @@ def load_mesh_body(path: Path, scale: float, file, key: str) -> MeshBody:
     if stat.st_size == 0:
         raise SceneError(file, key, "mesh file is empty (0 bytes)", "re-export it with geometry")
     try:
-        return _load_cached(str(path), float(scale), stat.st_mtime_ns, stat.st_size)
+        return _read(str(path), float(scale))
     except _Unusable as unusable:
         raise SceneError(file, key, *unusable.args) from None
 
@@ -89,9 +88,8 @@ class _Unusable(Exception):
     """(problem, fix) of a mesh file, before it is known which scene key named the file."""
 
 
-@lru_cache(maxsize=64)
-def _load_cached(path: str, scale: float, _mtime_ns: int, _size: int) -> MeshBody:
-    """Read and validate once per file version and scale, whoever asks (the key names no caller)."""
+def _read(path: str, scale: float) -> MeshBody:
+    """Read and validate; problems are `_Unusable` (the caller names the scene key)."""
     import trimesh
 
     try:

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import numpy as np
 import yaml
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, PrivateAttr, field_validator, model_validator
 
 from .errors import SceneError
 from .files import write_text_atomic
@@ -23,6 +23,7 @@ from .validation import FileModel, Name, Real, read_yaml_mapping, validate
 if TYPE_CHECKING:  # imported where used: reading and refusing a file needs no trimesh or FCL
     import trimesh
 
+    from .meshes import MeshBody
     from .shapes import Shape
 
 # The obstacle keys that give its shape, in file order; `mss.shapes.SHAPES` maps each to a class.
@@ -136,6 +137,21 @@ class Sphere(FileModel):
     radius: Positive
 
 
+class _Derived:
+    """What an obstacle derives from its shape keys (its mesh body, its shape), made on first use
+    and kept with it. Its copies share it (`model_copy` keeps private attributes), so a mesh file
+    is read, and its structures are built, once per loaded scene; a copy whose shape keys differ
+    starts its own. Not part of the obstacle's value: equal to any other."""
+
+    def __init__(self):
+        self.keys, self.values = None, {}
+
+    def __eq__(self, other):
+        return isinstance(other, _Derived)
+
+    __hash__ = None
+
+
 class Obstacle(FileModel):
     """A fixed body of the lab. Exactly one of mesh, box, cylinder, sphere gives its shape
     (`mss.shapes`, which everything else asks).
@@ -150,6 +166,7 @@ class Obstacle(FileModel):
     cylinder: Cylinder | None = None
     sphere: Sphere | None = None
     pose: Pose = Pose()
+    _derived: _Derived = PrivateAttr(default_factory=_Derived)
 
     @model_validator(mode="after")
     def _one_shape(self):
@@ -169,10 +186,29 @@ class Obstacle(FileModel):
 
     @property
     def shape(self) -> "Shape":
-        """Its shape in the body frame (a mesh's loaded body shared by every copy at any pose)."""
+        """Its shape in the body frame, made once for it and its copies at any pose."""
         from .shapes import shape_of
 
-        return shape_of(self)
+        return self._kept("shape", lambda: shape_of(self))
+
+    @property
+    def mesh_body(self) -> "MeshBody":
+        """Its mesh file read and validated, once for it and its copies (`load_scene` shares one
+        body between the obstacles made from one file)."""
+        from .meshes import load_mesh_body
+
+        return self._kept("mesh_body", lambda: load_mesh_body(self.mesh, self.scale or 1.0, self.mesh, "mesh"))
+
+    def _kept(self, name: str, make):
+        """`make()`, kept in `_derived` while the shape keys are those it was made for."""
+        keys = tuple(getattr(self, key) for key in (*SHAPE_KEYS, "scale"))
+        if self._derived.keys != keys:
+            if self._derived.keys is not None:  # a copy given another shape
+                self._derived = _Derived()
+            self._derived.keys = keys
+        if name not in self._derived.values:
+            self._derived.values[name] = make()
+        return self._derived.values[name]
 
     @property
     def transform(self) -> np.ndarray:
@@ -249,12 +285,16 @@ def load_scene(path) -> Scene:
             obstacle["mesh"] = _resolve_mesh_path(path, obstacle["mesh"], f"obstacles[{index}].mesh")
     scene = validate(Scene, raw, path, SceneError)
     _check_sizes(scene, path)
-    from .meshes import load_mesh
+    from .meshes import load_mesh_body
 
+    bodies = {}  # (file, scale) -> its body, shared by the obstacles made from it
     for index, obstacle in enumerate(scene.obstacles):
         if obstacle.mesh is not None:
             key = f"obstacles[{index}] ({obstacle.name}).mesh '{written_meshes[index]}'"
-            load_mesh(obstacle.mesh, obstacle.scale or 1.0, path, key)
+            source = (obstacle.mesh, obstacle.scale or 1.0)
+            if source not in bodies:
+                bodies[source] = load_mesh_body(*source, path, key)
+            obstacle._kept("mesh_body", lambda: bodies[source])
     _warn_if_unusual(scene, path)
     return scene
 

@@ -31,7 +31,7 @@ import numpy as np
 import trimesh
 
 from .geometry import dot_columns, norm_columns, segment_box_interval
-from .meshes import MeshBody, load_mesh_body
+from .meshes import MeshBody
 
 
 class ShapePieces(NamedTuple):
@@ -284,7 +284,7 @@ class MeshShape(Shape):
 
 
 SHAPES = {  # file key -> the shape of an obstacle that gives it (scene order of the keys)
-    "mesh": lambda obstacle: MeshShape(load_mesh_body(obstacle.mesh, obstacle.scale or 1.0, obstacle.mesh, "mesh"), obstacle.mesh, obstacle.scale or 1.0),
+    "mesh": lambda obstacle: MeshShape(obstacle.mesh_body, obstacle.mesh, obstacle.scale or 1.0),
     "box": lambda obstacle: Box(obstacle.box),
     "cylinder": lambda obstacle: Cylinder(obstacle.cylinder.radius, obstacle.cylinder.length),
     "sphere": lambda obstacle: Sphere(obstacle.sphere.radius),

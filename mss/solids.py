@@ -58,7 +58,9 @@ def box_solid(box_min, box_max) -> m3d.Manifold:
 # --- polytopes that contain balls and circles --------------------------------------------------
 
 
-@lru_cache(maxsize=None)
+# A pure function of a small int (1..MAX_SPHERE_SUBDIVISIONS), returning read-only arrays: memoising
+# it is the right tool (it is a table of constants, the same for every scene and caller), not state.
+@lru_cache(maxsize=MAX_SPHERE_SUBDIVISIONS)
 def _unit_icosphere(subdivisions: int) -> tuple[np.ndarray, float]:
     """Icosphere vertices scaled so every face is at distance 1 from the centre; circumradius."""
     sphere = trimesh.creation.icosphere(subdivisions=subdivisions, radius=1.0)

@@ -320,7 +320,9 @@ def test_bench_limits(tmp_path, capsys, extra, expected):
     _refused(["bench", "--quick", *extra], capsys, expected, tmp_path)
 
 
-def test_a_mesh_is_read_once_whoever_asks(tmp_path, monkeypatch):
+def test_a_mesh_is_read_once_per_loaded_scene_whoever_asks(tmp_path, monkeypatch):
+    """The scene keeps its mesh bodies (no cache of files): its copies at other poses share them,
+    and a scene loaded again reads the file again."""
     import trimesh
 
     from layout_opt.experiment import load_experiment
@@ -330,6 +332,9 @@ def test_a_mesh_is_read_once_whoever_asks(tmp_path, monkeypatch):
     monkeypatch.setattr(trimesh, "load_mesh", lambda *args, **kwargs: reads.append(args[0]) or original(*args, **kwargs))
     experiment = write_experiment(tmp_path)
     scene = load_scene(tmp_path / "scene.yaml")
+    moved = scene.with_obstacle_pose("block", (1.0, 1.0, 0.0), (0.0, 0.0, 0.5))
     scene.obstacle("block").world_mesh()
-    load_experiment(experiment)
+    assert moved.obstacle("block").shape.body is scene.obstacle("block").mesh_body
     assert len(reads) == 1
+    load_experiment(experiment)
+    assert len(reads) == 2

@@ -39,6 +39,16 @@ def test_force_range_and_modified_copies(scene_file):
         scene.with_pulley_position("p9", [0, 0, 0])
 
 
+def test_an_obstacle_keeps_its_mesh_body_and_a_copy_with_another_mesh_makes_its_own(scene_file):
+    scene = load_scene(scene_file)
+    block = scene.obstacle("block")
+    twice = block.model_copy(update={"scale": 2.0})
+    assert block.model_copy(update={"pose": block.pose.model_copy(update={"xyz": (1.0, 1.0, 0.0)})}).shape is block.shape
+    assert twice.mesh_body is not block.mesh_body and block.model_copy().mesh_body is block.mesh_body
+    np.testing.assert_allclose(np.ptp(twice.shape.mesh.vertices, axis=0), 2 * np.ptp(block.shape.mesh.vertices, axis=0))
+    assert load_scene(scene_file) == scene  # what is kept is no part of the value
+
+
 BAD_SCENES = [
     (("mss", "cable_diameter"), DELETE, "mss.cable_diameter: required key is missing"),
     (("mss", "cable_diamter"), 0.02, "did you mean 'cable_diameter'"),
