@@ -1,12 +1,14 @@
 """Candidates per second of the search, from the evaluator alone to a Dask cluster, in one run.
 
-    mss-layout bench --search [EXPERIMENT] [--budget N]      (python experiments/bench_search.py ...)
+    mss-layout bench --search [EXPERIMENT] [--budget N] [--repeats R]      (python experiments/bench_search.py ...)
 
 Each configuration is a fresh process (start-up included, as a user sees it) on the same
 candidates (same method and seed): the evaluator alone (`objective.assess` on the candidates the
 loop evaluated, one `Evaluator`, nothing else), `mss-layout optimise` with one worker and the
 recording on, the local pool of two, and a Dask LocalCluster of two; then the recording's size per
-evaluated candidate. Ratios are between figures of this same run (the machine is shared).
+evaluated candidate. Ratios are between figures of this same run (the machine is shared); with
+`--repeats R` the configurations run R times in turn and each keeps its fastest, so that a spell of
+load from other jobs does not fall on one configuration only.
 """
 
 import argparse
@@ -47,23 +49,26 @@ def main(argv=None) -> int:
     parser.add_argument("experiment", nargs="?", type=Path, default=DEFAULT_EXPERIMENT)
     parser.add_argument("--budget", type=int, default=40)
     parser.add_argument("--method", default="cmaes")
+    parser.add_argument("--repeats", type=int, default=1, help="runs of each configuration, in turn; the fastest is kept")
     parser.add_argument("--evaluate-only", type=Path, metavar="RUN_DIR", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.evaluate_only is not None:
         evaluate_only(args.evaluate_only)
         return 0
     folder = Path(tempfile.mkdtemp(prefix="bench-search-"))
-    seconds, runs = {}, {}
-    for name, flags in CONFIGURATIONS:
-        runs[name] = folder / f"run{len(runs)}"
-        seconds[name] = _timed(["-m", "layout_opt.cli", "optimise", str(args.experiment), "--out", str(runs[name]),
-                                "--budget", str(args.budget), "--method", args.method, "--seed", "0", *flags])
-    first = runs[CONFIGURATIONS[0][0]]
-    seconds = {"evaluator alone": _timed(["-m", "layout_opt.search_bench", "--evaluate-only", str(first)])} | seconds
+    first = folder / "run0-0"  # the loop's first run: its candidates are the evaluator's, its recording is sized
+    seconds = {"evaluator alone": float("inf")} | {name: float("inf") for name, _ in CONFIGURATIONS}
+    for repeat in range(args.repeats):
+        for index, (name, flags) in enumerate(CONFIGURATIONS):
+            run = folder / f"run{index}-{repeat}"
+            seconds[name] = min(seconds[name], _timed(["-m", "layout_opt.cli", "optimise", str(args.experiment), "--out", str(run),
+                                                       "--budget", str(args.budget), "--method", args.method, "--seed", "0", *flags]))
+        seconds["evaluator alone"] = min(seconds["evaluator alone"], _timed(["-m", "layout_opt.search_bench", "--evaluate-only", str(first)]))
     from .run_dir import open_run
 
     evaluated = sum(c.evaluated for c in open_run(first).candidates)
-    print(f"{args.experiment.name}: {args.method}, seed 0, {evaluated} evaluated candidates, each configuration a fresh process")
+    print(f"{args.experiment.name}: {args.method}, seed 0, {evaluated} evaluated candidates, each configuration a fresh process"
+          + (f", the fastest of {args.repeats} runs in turn" if args.repeats > 1 else ""))
     print("| configuration | seconds | candidates/s |\n| --- | ---: | ---: |")
     for name, value in seconds.items():
         print(f"| {name} | {value:.1f} | {evaluated / value:.2f} |")

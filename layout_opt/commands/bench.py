@@ -23,7 +23,8 @@ def register(sub):
     p.add_argument("scene", nargs="?", type=Path, help="scene YAML file (default: the bundled lab of a checkout)")
     p.add_argument("--quick", action="store_true", help="reference on 2,000 random grid points, its full cost extrapolated")
     p.add_argument("--no-scaling", action="store_true", help="skip the scaling table (10^3 .. 10^6 points, 10^2 .. 10^5 triangles)")
-    p.add_argument("--repeats", type=int, default=20, metavar="N", help="warm calls per timing; the minimum is reported (default 20)")
+    p.add_argument("--repeats", type=int, metavar="N",
+                   help="warm calls per timing, the minimum reported (default 20); with --search: runs of each configuration, in turn, the fastest kept (default 1)")
     p.add_argument("--search", action="store_true", help="time the search instead: evaluator alone, loop, pool, Dask; recording size (SCENE: an experiment)")
     p.add_argument("--budget", type=int, default=40, metavar="N", help="with --search: evaluations per configuration (default 40)")
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the figures to FILE")
@@ -34,10 +35,11 @@ def register(sub):
 def run(args, console: Console) -> int:
     from mss import bench_main, load_scene
 
+    if args.repeats is not None and args.repeats < 1:
+        raise UsageError(f"--repeats: must be at least 1, got {args.repeats}")
     if args.search:
         return _search(args)
-    if args.repeats < 1:
-        raise UsageError(f"--repeats: must be at least 1, got {args.repeats}")
+    args.repeats = args.repeats or 20
     if args.max_points < 1:
         raise UsageError(f"--max-points: must be at least 1, got {args.max_points}")
     if args.json is not None and (args.json.is_dir() or not args.json.parent.is_dir()):
@@ -65,4 +67,4 @@ def _search(args) -> int:
     if not experiment.is_file():
         raise UsageError("EXPERIMENT: this installed copy has no bundled experiment (it is in the repository's experiments/); give one")
     load_experiment(experiment)  # refuse a bad experiment in one line before timing anything
-    return main([str(experiment), "--budget", str(args.budget)])
+    return main([str(experiment), "--budget", str(args.budget), "--repeats", str(args.repeats or 1)])
