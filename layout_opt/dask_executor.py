@@ -133,6 +133,9 @@ class DaskExecutor:
                     if self.cluster is not None:
                         self.cluster.close(timeout=LOST_CLOSE_S)
                 return
+            if self.cluster is None:  # a cluster started by hand keeps nothing of the run: its workers drop the context
+                with suppress(OSError, TimeoutError, CommClosedError):  # best effort: the run's results are in already
+                    self.client.unregister_worker_plugin(PLUGIN_NAME)
             self.client.close()
             if self.cluster is not None:
                 self.cluster.close()

@@ -76,7 +76,7 @@ def check_storage_url(url: str) -> None:
     except sqlalchemy.exc.ArgumentError:
         raise RunDirError(f"--storage {url}: not a database URL; give e.g. sqlite:////path/study.db or postgresql://user@host/db") from None
     except (ImportError, sqlalchemy.exc.NoSuchModuleError) as error:
-        raise RunDirError(f"--storage {url}: its database driver is not installed ({error}); install it (for PostgreSQL: pip install psycopg2-binary)") from None
+        raise RunDirError(f"--storage {url}: its database driver is not installed ({error}); install it (for PostgreSQL: pip install 'psycopg[binary]' and a URL postgresql+psycopg://...)") from None
 
 
 def describe_difference(stored: dict, meta: dict) -> str:

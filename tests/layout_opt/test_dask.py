@@ -3,8 +3,10 @@
 import os
 import signal
 
+from hypothesis import given
+from hypothesis import strategies as st
 
-from layout_opt.dask_executor import DaskExecutor
+from layout_opt.dask_executor import TASKS_PER_THREAD, DaskExecutor, batches
 from layout_opt.experiment import load_experiment
 from layout_opt.run import RunSettings, best_candidate, run_to_end
 from tests.layout_opt.conftest import outcome
@@ -16,6 +18,19 @@ def test_dask_local_cluster_gives_the_local_pools_candidates(tmp_path, experimen
     dask = run_to_end(experiment, scene, tmp_path / "dask", RunSettings("cmaes", 10, 3, 2, "dask", "local"))
     assert outcome(dask) == outcome(pool)
     assert best_candidate(dask).id == best_candidate(pool).id
+
+
+@given(st.integers(0, 500), st.integers(0, 64))
+def test_batches_keep_every_candidate_once_in_order_and_every_thread_busy(count, threads):
+    tasks = [(i, [float(i)]) for i in range(count)]
+    cut = batches(tasks, threads)
+    slots = max(threads, 1)
+    assert [t for batch in cut for t in batch] == tasks
+    sizes = [len(b) for b in cut]
+    assert all(size == sizes[0] for size in sizes[:-1]) and all(0 < size <= sizes[0] for size in sizes)  # equal, the last one smaller
+    assert min(count, slots) <= len(cut) <= TASKS_PER_THREAD * slots  # a batch for every thread, a few round trips
+    if count <= TASKS_PER_THREAD * slots:
+        assert all(len(b) == 1 for b in cut)
 
 
 class KillingExecutor(DaskExecutor):
