@@ -22,8 +22,6 @@ BUDGET = 12
 
 
 def _two_drivers_give_the_single_driver_candidates(tmp_path, experiment_file, storage: str) -> None:
-    experiment, scene = load_experiment(experiment_file)
-    alone = run_to_end(experiment, scene, tmp_path / "alone", RunSettings("cmaes", BUDGET, 3, 1))
     drivers = [
         subprocess.Popen(
             [sys.executable, "-m", "layout_opt.cli", "optimise", str(experiment_file), "--out", str(tmp_path / f"driver{k}"),
@@ -32,6 +30,8 @@ def _two_drivers_give_the_single_driver_candidates(tmp_path, experiment_file, st
         )
         for k in (1, 2)
     ]
+    experiment, scene = load_experiment(experiment_file)
+    alone = run_to_end(experiment, scene, tmp_path / "alone", RunSettings("cmaes", BUDGET, 3, 1))  # while they run
     for driver in drivers:
         assert driver.wait(timeout=300) == 0, driver.stderr.read().decode()
     shared = run_to_end(experiment, scene, tmp_path / "reader", RunSettings("cmaes", BUDGET, 3, 1), storage=storage)
