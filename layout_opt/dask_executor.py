@@ -4,8 +4,9 @@ The design space, the experiment and the bytes of every mesh the scene uses reac
 once, in a worker plugin (a worker that joins later, or restarts, gets them too; the meshes are
 written once per worker, named by their content hash), and the plugin keeps the worker's
 `Evaluator` across tasks. A task is a batch of (id, design vector) pairs: a generation is cut
-into `TASKS_PER_THREAD` batches per worker thread at least, so every worker stays busy while a
-slow candidate runs and a large generation costs a few round trips, not one per candidate.
+into at least one and at most `TASKS_PER_THREAD` batches per worker thread (`batches`), so every
+worker stays busy while a slow candidate runs and a large generation costs a few round trips,
+not one per candidate.
 Dask reschedules the tasks of a worker that dies on another one, and `retries` re-runs a task
 that raised. Results come back as their batches complete; the run loop journals each once, by
 id, so where, in which batch or in which order a candidate ran changes nothing.
@@ -39,8 +40,8 @@ TASK_RETRIES = 2
 LOST_CLOSE_S = 2  # s to wait for a lost scheduler when closing
 TASKS_PER_THREAD = 2  # batches per worker thread and generation (fewer when it has fewer candidates)
 # A LocalCluster is this run's own: its workers are forked from this process on Linux (they start
-# with the evaluator stack imported), and its housekeeping is slowed down to what a run needs (on a
-# small machine the defaults' wake-ups every 10-20 ms in every process cost more than the tasks' round trips).
+# with the evaluator stack imported), and its housekeeping is slowed down to what a run needs (idle,
+# a LocalCluster of two took 7% of a core with the defaults' wake-ups every 10-20 ms, 1.5% with these).
 LOCAL_CLUSTER_CONFIG = {
     "distributed.worker.multiprocessing-method": "fork" if sys.platform.startswith("linux") else "spawn",
     "distributed.worker.profile.enabled": False,  # statistical profiles for a dashboard (there is none) every 10 ms
