@@ -11,8 +11,11 @@ generation (so every generation's stage follows from the journal):
 3. search: CMA-ES episodes (`restarts`) from the best sampled layout, restarting with a doubled
    population from the best layout far from earlier episodes' (IPOP-CMA-ES) when one stalls.
 4. polish: with pulley axes, IPOPT on the tension surrogate (`refine`) from each new best
-   layout; otherwise, and in between, a small-step CMA-ES around the best (a constrained local
-   search: broken proposals are repaired towards the best, onto the active constraint).
+   layout, and in between a small-step CMA-ES around the best (broken proposals are repaired
+   towards the best, onto the active constraint); with obstacles alone, a compass search
+   (`compass`): every axis pushed to its bounds, or onto the constraint in its way, then in
+   halving steps, restarting in another basin when it has converged; an optimum against a
+   clearance in a corner of the bounds is found this way, and not by small random steps.
 
 Proposals depend on the seed, the budget and the journal only (the budget shapes the stages,
 so it is kept in the journal's run description).
@@ -28,6 +31,7 @@ from scipy.stats import qmc
 from .admissible import admissible_proposals, obstacle_axes
 from .base import Optimiser, Told, best_told
 from .cma_es import INITIAL_SIGMA
+from .compass import propose_compass
 from .refine import Refine
 from .restarts import Episodes, default_population, propose_episodes
 
@@ -35,7 +39,8 @@ SAMPLE_SHARE = 0.2  # of the budget, for the space-filling start ...
 SAMPLE_PER_AXIS = 20  # ... but at most this many points per axis
 BLOCK_SHARE = 0.3  # of the budget, for moving one obstacle at a time anywhere (two or more obstacles)
 BLOCK_DRAWS = 6  # placements of the moved obstacle per block generation
-POLISH_SHARE = 0.15  # of the budget, for the local polish at the end
+POLISH_SHARE = 0.15  # of the budget, for the local polish at the end (refine and a local CMA-ES) ...
+COMPASS_SHARE = 0.4  # ... and for the compass search that polishes a layout of obstacles alone
 SEARCH_SIGMA = 0.25  # unit-cube step size of the global CMA-ES episodes when obstacles move
 POLISH_SIGMA = 0.04  # and of the local one
 
@@ -50,11 +55,17 @@ class Plan(NamedTuple):
     @classmethod
     def for_space(cls, space, budget: int) -> "Plan":
         """No sample without obstacles (pulleys alone: one smooth basin, CMA-ES from the
-        baseline); block moves with two movable obstacles or more."""
+        baseline); block moves with two movable obstacles or more; a longer polish (the
+        compass search) without pulleys."""
         dimensions, obstacles = len(space.axes), len(moving_obstacles(space))
         sample = min(max(2 * dimensions, round(SAMPLE_SHARE * budget)), SAMPLE_PER_AXIS * dimensions) if obstacles else 0
         blocks = round(BLOCK_SHARE * budget) if obstacles >= 2 else 0
-        return cls(sample, blocks, round(POLISH_SHARE * budget))
+        polish = POLISH_SHARE if has_pulleys(space) else COMPASS_SHARE
+        return cls(sample, blocks, round(polish * budget))
+
+
+def has_pulleys(space) -> bool:
+    return any(axis.group == "pulleys" for axis in space.axes)
 
 
 def moving_obstacles(space) -> list[str]:
@@ -76,8 +87,7 @@ class Auto(Optimiser):
         # a restart or the polish, so auto ends at least where cmaes stood at the polish.
         self.search = Episodes(SEARCH_SIGMA if self.obstacles else INITIAL_SIGMA, self.generation_size)
         self.local = Episodes(POLISH_SIGMA, self.generation_size, growth=1, distinct=0.0)
-        has_pulleys = any(axis.group == "pulleys" for axis in space.axes)
-        self.refine = Refine(space, seed, budget) if has_pulleys else None
+        self.refine = Refine(space, seed, budget) if has_pulleys(space) else None
 
     def _stage(self, evaluated_before: int) -> str:
         if evaluated_before <= self.plan.sample:
@@ -134,7 +144,10 @@ class Auto(Optimiser):
             return admissible_proposals(draw, BLOCK_DRAWS, self, rng=rng, redraw=[name])
 
     def _polish(self, generation: int, own: dict, history: list[Told]) -> list[np.ndarray]:
-        """Refine from each new best layout (pulley axes); a local CMA-ES otherwise."""
+        """Refine from each new best layout and a local CMA-ES in between (pulley axes); the
+        compass search otherwise."""
+        if self.refine is None:
+            return propose_compass(self, generation, own, history)
         refined_from, local = set(), {}
         for number in [*sorted(own), generation]:
             best = best_told([c for c in history if c.generation < number])
