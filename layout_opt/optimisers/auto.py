@@ -1,14 +1,16 @@
 """`auto`: global, then local, on admissible layouts only; the default optimiser.
 
-The budget is spent in three stages, chosen by the number of evaluations done before a
-generation (so every generation's stage follows from the journal):
+The budget is spent in stages, chosen by the number of evaluations done before a generation
+(so every generation's stage follows from the journal):
 
 1. sample (when obstacles move): a scrambled Sobol sequence (`scipy.stats.qmc`) over the design space, inadmissible
    points skipped: a space-filling start that sees every basin of a multimodal layout problem.
 2. blocks (two movable obstacles or more): the best layout with one obstacle at a time moved
    anywhere (Sobol points over its axes): the step from a good layout to the best is often one
    whole obstacle moved across the room, which small steps do not take.
-3. search: CMA-ES episodes (`restarts`) from the best sampled layout, restarting with a doubled
+   (pulleys alone, instead of 1-2: two generations of `refine` from the baseline, a long step
+   towards the optimum of the smooth tension surrogate.)
+3. search: CMA-ES episodes (`restarts`) from the best layout so far, restarting with a doubled
    population from the best layout far from earlier episodes' (IPOP-CMA-ES) when one stalls.
 4. polish: with pulley axes, IPOPT on the tension surrogate (`refine`) from each new best
    layout, and in between a small-step CMA-ES around the best (broken proposals are repaired
@@ -30,7 +32,6 @@ from scipy.stats import qmc
 
 from .admissible import admissible_proposals, obstacle_axes
 from .base import Optimiser, Told, best_told
-from .cma_es import INITIAL_SIGMA
 from .compass import propose_compass
 from .refine import Refine
 from .restarts import Episodes, default_population, propose_episodes
@@ -41,7 +42,9 @@ BLOCK_SHARE = 0.3  # of the budget, for moving one obstacle at a time anywhere (
 BLOCK_DRAWS = 6  # placements of the moved obstacle per block generation
 POLISH_SHARE = 0.15  # of the budget, for the local polish at the end (refine and a local CMA-ES) ...
 COMPASS_SHARE = 0.4  # ... and for the compass search that polishes a layout of obstacles alone
-SEARCH_SIGMA = 0.25  # unit-cube step size of the global CMA-ES episodes when obstacles move
+FIRST_REFINE = 8  # evaluations of refine before the search when pulleys alone move
+SEARCH_SIGMA = 0.25  # unit-cube step size of the global CMA-ES episodes when obstacles move ...
+PULLEY_SIGMA = 0.15  # ... and when pulleys alone move, from where refine led
 POLISH_SIGMA = 0.04  # and of the local one
 
 
@@ -51,6 +54,7 @@ class Plan(NamedTuple):
     sample: int
     blocks: int
     polish: int
+    first_refine: int = 0
 
     @classmethod
     def for_space(cls, space, budget: int) -> "Plan":
@@ -61,7 +65,7 @@ class Plan(NamedTuple):
         sample = min(max(2 * dimensions, round(SAMPLE_SHARE * budget)), SAMPLE_PER_AXIS * dimensions) if obstacles else 0
         blocks = round(BLOCK_SHARE * budget) if obstacles >= 2 else 0
         polish = POLISH_SHARE if has_pulleys(space) else COMPASS_SHARE
-        return cls(sample, blocks, round(polish * budget))
+        return cls(sample, blocks, round(polish * budget), 0 if obstacles else FIRST_REFINE)
 
 
 def has_pulleys(space) -> bool:
@@ -83,9 +87,7 @@ class Auto(Optimiser):
         self.generation_size = default_population(dimensions)
         self.plan = Plan.for_space(space, budget)
         self.obstacles = moving_obstacles(space)
-        # Pulleys alone: the search is plain cmaes's (its step size, from the baseline) until
-        # a restart or the polish, so auto ends at least where cmaes stood at the polish.
-        self.search = Episodes(SEARCH_SIGMA if self.obstacles else INITIAL_SIGMA, self.generation_size)
+        self.search = Episodes(SEARCH_SIGMA if self.obstacles else PULLEY_SIGMA, self.generation_size)
         self.local = Episodes(POLISH_SIGMA, self.generation_size, growth=1, distinct=0.0)
         self.refine = Refine(space, seed, budget) if has_pulleys(space) else None
 
@@ -94,6 +96,8 @@ class Auto(Optimiser):
             return "sample"
         if evaluated_before <= self.plan.sample + self.plan.blocks:
             return "blocks"
+        if evaluated_before <= self.plan.first_refine:
+            return "refine"
         return "polish" if evaluated_before >= self.budget - self.plan.polish else "search"
 
     def propose(self, generation: int, history: list[Told]) -> list[np.ndarray]:
@@ -110,6 +114,8 @@ class Auto(Optimiser):
             return self._sample(own, evaluated)
         if stage == "blocks":
             return self._blocks(generation, len(own), history)
+        if stage == "refine":
+            return self.refine.propose(generation, history)
         if stage == "search":
             return propose_episodes(self, self.search, generation, own, history)
         return self._polish(generation, own, history)

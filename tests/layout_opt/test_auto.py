@@ -5,6 +5,7 @@ import importlib
 import inspect
 import pkgutil
 
+import numpy as np
 import pytest
 
 from layout_opt import optimisers
@@ -12,9 +13,10 @@ from layout_opt.cli import main
 from layout_opt.constraints import first_violation
 from layout_opt.design_space import DesignSpace
 from layout_opt.experiment import load_experiment
-from layout_opt.optimisers import METHODS, OPTIMISERS, Optimiser, Told, optimiser_class
+from layout_opt.optimisers import METHODS, OPTIMISERS, Optimiser, Told, make_optimiser, optimiser_class
 from layout_opt.optimisers.auto import Plan
 from layout_opt.optimisers.cma_es import CmaEs
+from layout_opt.optimisers.refine import Refine
 from layout_opt.run import best_candidate
 from tests.layout_opt.conftest import AUTO_EXPERIMENT, outcome, run_in, write_experiment
 
@@ -107,3 +109,13 @@ def test_every_optimiser_of_the_package_is_named_once_by_its_method():
     assert METHODS == tuple(OPTIMISERS)
     with pytest.raises(ValueError, match="choose one of: auto, cmaes"):
         optimiser_class("no_such_method")
+
+
+def test_pulleys_alone_start_with_refine_then_search(tmp_path):
+    data = {"scene": "scene.yaml", "search": {"pulleys": {"p1": {"x": [-1.0, 0.0], "y": [-1.0, 0.0]}}}, "optimiser": {"method": "auto", "budget": 60}}
+    _, space = _space(write_experiment(tmp_path, data))
+    auto = make_optimiser("auto", space, 0, 60)
+    assert Plan.for_space(space, 60).sample == 0
+    assert [auto._stage(evaluated) for evaluated in (1, 5, 9)] == ["refine", "refine", "search"]  # two refine generations of 4
+    history = [Told(0, 0, space.baseline, "ok", 30.0, 0.0)]
+    np.testing.assert_array_equal(auto.propose(1, history), Refine(space, 0, 60).propose(1, history))
