@@ -10,8 +10,9 @@ For every problem and method, five seeds, the best feasible volume found within 
 gives every smaller one (its first B evaluations); `auto` and `exhaustive` plan by the budget
 and get a run per budget. `lab` also gets `auto` at 2,000 (`--long`). `--establish` runs the long
 searches that give the known optima (experiments/known_optima.json): the exhaustive grid for
-`crate`, and for the others `auto` with a large budget from several seeds; a benchmark run that
-beats a known optimum is reported, and the table is taken against the better one.
+`crate`, and for the others `auto` and `cmaes` with a large budget from two seeds each, then
+`refine` from the best layout; a benchmark run that beats a known optimum is reported, and the
+table is taken against the better one.
 """
 
 import argparse
@@ -24,7 +25,9 @@ from pathlib import Path
 
 import benchmark_problems
 import optuna
+from mss import save_scene
 
+from layout_opt.design_space import DesignSpace
 from layout_opt.experiment import load_experiment
 from layout_opt.journal import STUDY_NAME
 from layout_opt.run import RunSettings, run_to_end
@@ -38,6 +41,8 @@ BUDGET_FREE = ("cmaes", "refine")  # proposals independent of the budget
 
 METHODS = {"crate": ["auto", "cmaes", "exhaustive"], "rails": ["auto", "cmaes", "refine"], "lab": ["auto", "cmaes"]}
 REFINE_BUDGET = 150  # refine stalls long before: its curve is flat from there
+SEEDS, ESTABLISH_SEEDS = 5, 2  # per method: of the benchmark, and of the long runs (each of auto and cmaes)
+REFINE_FROM_BEST = 40  # evaluations of refine from the best long run's layout (--establish)
 
 
 def methods(problem: str) -> list[str]:
@@ -117,28 +122,48 @@ def table(problem: str, results: list[dict], known: float) -> str:
     return "\n".join(lines)
 
 
+def refine_from(result: dict, folder: Path) -> dict:
+    """`refine` (IPOPT on the tension surrogate, the pulleys moved) from the best layout of `result`:
+    the problem again with that layout as its baseline."""
+    problem = result["problem"]
+    folder = Path(folder) / f"{problem}-refine_from_best-{REFINE_FROM_BEST}-0"
+    experiment, scene = load_experiment(benchmark_problems.write(problem, folder / "problem"))
+    space = DesignSpace.from_experiment(experiment, scene)
+    save_scene(space.layout([result["best_values"][name] for name in space.names]), folder / "problem" / "scene.yaml")
+    experiment, scene = load_experiment(folder / "problem" / "experiment.yaml")
+    run_to_end(experiment, scene, folder / "run", RunSettings("refine", REFINE_FROM_BEST, 0, 1))
+    return summarise(folder, problem, "refine_from_best", REFINE_FROM_BEST, 0)
+
+
 def establish(problems: list[str], budget: int, seeds: int, folder: Path, jobs: int) -> None:
+    """The known optima: the exhaustive 41 x 41 grid for crate; for the others `auto` and `cmaes`
+    with `budget` evaluations from `seeds` seeds each (100, 101, ...), then `refine` from the best
+    layout; the best of these is written to known_optima.json if it beats the one there."""
     known = json.loads(KNOWN.read_text()) if KNOWN.exists() else {}
     tasks = []
     for problem in problems:
         if problem == "crate":
             tasks.append((problem, "exhaustive", 41 * 41 + 1, 0, str(folder)))
         else:
-            tasks += [(problem, "auto", budget, seed, str(folder)) for seed in range(100, 100 + seeds)]
+            tasks += [(problem, method, budget, seed, str(folder)) for method in ("auto", "cmaes") for seed in range(100, 100 + seeds)]
     with ProcessPoolExecutor(jobs) as pool:
-        for result in pool.map(run, tasks):
-            found, entry = result["curve"][-1], known.get(result["problem"], {})
-            print(f"{result['problem']} {result['method']} {result['budget']} seed {result['seed']}: {found:.3f} m^3 ({result['seconds']:.0f} s)")
-            if found > entry.get("feasible_m3", 0.0):
-                how = f"{result['method']}, budget {result['budget']}, seed {result['seed']}"
-                known[result["problem"]] = {"feasible_m3": found, "found_by": how, "values": result["best_values"]}
+        results = list(pool.map(run, tasks))
+    for problem in problems:
+        if problem != "crate":
+            results.append(refine_from(max((r for r in results if r["problem"] == problem), key=lambda r: r["curve"][-1]), folder))
+    for result in results:
+        found, entry = result["curve"][-1], known.get(result["problem"], {})
+        print(f"{result['problem']} {result['method']} {result['budget']} seed {result['seed']}: {found:.3f} m^3", flush=True)
+        if found > entry.get("feasible_m3", 0.0):
+            how = f"{result['method']}, budget {result['budget']}, seed {result['seed']}, best of compare_optimisers.py --establish --budget {budget}"
+            known[result["problem"]] = {"feasible_m3": round(found, 3), "found_by": how, "values": result["best_values"]}
     KNOWN.write_text(json.dumps(known, indent=2) + "\n")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--problems", nargs="+", default=list(benchmark_problems.PROBLEMS), choices=list(benchmark_problems.PROBLEMS))
-    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--seeds", type=int, help=f"seeds per method (default {SEEDS}; with --establish {ESTABLISH_SEEDS})")
     parser.add_argument("--jobs", type=int, default=2, help="runs in parallel (each on one process)")
     parser.add_argument("--no-long", action="store_true", help="skip auto at 2,000 evaluations on lab")
     parser.add_argument("--establish", action="store_true", help="run the long searches for the known optima instead")
@@ -147,12 +172,12 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path(tempfile.mkdtemp(prefix="compare-", dir="/dev/shm" if Path("/dev/shm").is_dir() else None)))
     args = parser.parse_args()
     if args.establish:
-        return establish(args.problems, args.budget, 3, args.out, args.jobs)
-    known = json.loads(KNOWN.read_text())
+        return establish(args.problems, args.budget, args.seeds or ESTABLISH_SEEDS, args.out, args.jobs)
+    known, seeds = json.loads(KNOWN.read_text()), args.seeds or SEEDS
     if args.collect is not None:
         results = collect(args.collect)
     else:
-        tasks = [t for p in args.problems for t in tasks_for(p, args.seeds, args.out, not args.no_long)]
+        tasks = [t for p in args.problems for t in tasks_for(p, seeds, args.out, not args.no_long)]
         with ProcessPoolExecutor(args.jobs) as pool:
             results = list(pool.map(run, tasks))
         (args.out / "results.json").write_text(json.dumps(results))
@@ -163,8 +188,8 @@ def main() -> None:
             continue
         best = max(r["curve"][-1] for r in mine)
         reference = max(known[problem]["feasible_m3"], best)
-        note = f"; a run here found {best:.3f} m^3, above the known {known[problem]['feasible_m3']:.3f}" if best > known[problem]["feasible_m3"] else ""
-        print(f"\n{problem}: % of the known optimum {reference:.3f} m^3 (median / worst of {args.seeds} seeds){note}")
+        note = f"; a run here found {best:.3f} m^3, above the known {known[problem]['feasible_m3']:.3f}" if round(best, 3) > known[problem]["feasible_m3"] else ""
+        print(f"\n{problem}: % of the known optimum {reference:.3f} m^3 (median / worst of {seeds} seeds){note}")
         print(table(problem, mine, reference))
 
 
