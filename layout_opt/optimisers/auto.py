@@ -12,12 +12,12 @@ The budget is spent in stages, chosen by the number of evaluations done before a
    towards the optimum of the smooth tension surrogate.)
 3. search: CMA-ES episodes (`restarts`) from the best layout so far, restarting with a doubled
    population from the best layout far from earlier episodes' (IPOP-CMA-ES) when one stalls.
-4. polish: with pulley axes, IPOPT on the tension surrogate (`refine`) from each new best
-   layout, and in between a small-step CMA-ES around the best (broken proposals are repaired
-   towards the best, onto the active constraint); with obstacles alone, a compass search
-   (`compass`): every axis pushed to its bounds, or onto the constraint in its way, then in
-   halving steps, restarting in another basin when it has converged; an optimum against a
-   clearance in a corner of the bounds is found this way, and not by small random steps.
+4. polish: with obstacles, a compass search (`compass`): every axis pushed to its bounds, or
+   onto the constraint in its way, then in halving steps, restarting in another basin when it
+   has converged; an optimum against a clearance in a corner of the bounds is found this way,
+   and not by small random steps. With pulley axes, IPOPT on the tension surrogate (`refine`)
+   from each new best layout, and in between the compass (with obstacles) or (pulleys alone,
+   whose optimum lies inside the bounds) a small-step CMA-ES around the best.
 
 Proposals depend on the seed, the budget and the journal only (the budget shapes the stages,
 so it is kept in the journal's run description).
@@ -40,8 +40,7 @@ SAMPLE_SHARE = 0.2  # of the budget, for the space-filling start ...
 SAMPLE_PER_AXIS = 20  # ... but at most this many points per axis
 BLOCK_SHARE = 0.3  # of the budget, for moving one obstacle at a time anywhere (two or more obstacles)
 BLOCK_DRAWS = 6  # placements of the moved obstacle per block generation
-POLISH_SHARE = 0.15  # of the budget, for the local polish at the end (refine and a local CMA-ES) ...
-COMPASS_SHARE = 0.4  # ... and for the compass search that polishes a layout of obstacles alone
+POLISH_SHARE = {"pulleys": 0.15, "obstacles": 0.4, "both": 0.3}  # of the budget, for the polish at the end, by what moves
 FIRST_REFINE = 8  # evaluations of refine before the search when pulleys alone move
 SEARCH_SIGMA = 0.25  # unit-cube step size of the global CMA-ES episodes when obstacles move ...
 PULLEY_SIGMA = 0.15  # ... and when pulleys alone move, from where refine led
@@ -64,8 +63,8 @@ class Plan(NamedTuple):
         dimensions, obstacles = len(space.axes), len(moving_obstacles(space))
         sample = min(max(2 * dimensions, round(SAMPLE_SHARE * budget)), SAMPLE_PER_AXIS * dimensions) if obstacles else 0
         blocks = round(BLOCK_SHARE * budget) if obstacles >= 2 else 0
-        polish = POLISH_SHARE if has_pulleys(space) else COMPASS_SHARE
-        return cls(sample, blocks, round(polish * budget), 0 if obstacles else FIRST_REFINE)
+        moving = "both" if obstacles and has_pulleys(space) else "obstacles" if obstacles else "pulleys"
+        return cls(sample, blocks, round(POLISH_SHARE[moving] * budget), 0 if obstacles else FIRST_REFINE)
 
 
 def has_pulleys(space) -> bool:
@@ -150,8 +149,8 @@ class Auto(Optimiser):
             return admissible_proposals(draw, BLOCK_DRAWS, self, rng=rng, redraw=[name])
 
     def _polish(self, generation: int, own: dict, history: list[Told]) -> list[np.ndarray]:
-        """Refine from each new best layout and a local CMA-ES in between (pulley axes); the
-        compass search otherwise."""
+        """Refine from each new best layout (pulley axes) and the compass search in between, or
+        a local CMA-ES for pulleys alone; the compass search alone without pulleys."""
         if self.refine is None:
             return propose_compass(self, generation, own, history)
         refined_from, local = set(), {}
@@ -163,4 +162,6 @@ class Auto(Optimiser):
                     return self.refine.propose(generation, history)
             elif number != generation:
                 local[number] = own[number]
+        if self.obstacles:
+            return propose_compass(self, generation, local, history)
         return propose_episodes(self, self.local, generation, local, history)
