@@ -21,7 +21,8 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-FREE, FULL, UNSURE, UNSURE_IN = 0, 1, 2, 3  # UNSURE_IN: unsure, but the centre is in the set
+FREE, FULL, UNSURE, UNSURE_IN, CHILDREN_IN = 0, 1, 2, 3, 4  # UNSURE_IN: unsure, but the centre is in the set;
+# CHILDREN_IN: so are its 8 children's centres (the last split keeps them as witnesses unlooked at)
 ROOT_SIZE = 0.25  # [m] about this edge for root cells
 CHILD_OFFSETS = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=np.int64)
 
@@ -71,8 +72,15 @@ def _children(index: np.ndarray, context):
     return children, context
 
 
-def certified_cells(lattice: CellLattice, classify: Classifier, context=None) -> tuple[np.ndarray, np.ndarray, dict]:
-    """(kept, witness, statistics): dense masks over `finest_counts` of a certified subdivision.
+class Subdivision(NamedTuple):
+    kept: np.ndarray  # dense bool over `finest_counts`: the cells the set may touch
+    witness: np.ndarray  # dense bool: kept cells known to have their centre in the set
+    open_cells: np.ndarray  # (K, 3) int: the kept finest cells that are no witness
+    stats: dict  # cells looked at per level, "kept_finest" and "full" counts
+
+
+def certified_cells(lattice: CellLattice, classify: Classifier, context=None) -> Subdivision:
+    """The certified subdivision (a `Subdivision`) of the lattice's box by `classify`.
 
     witness: finest cells known to have their centre in the set (inside FULL cells, UNSURE_IN).
 
@@ -86,6 +94,7 @@ def certified_cells(lattice: CellLattice, classify: Classifier, context=None) ->
     kept = np.zeros(tuple(lattice.finest_counts), dtype=bool)
     witness = np.zeros_like(kept)
     stats = {"cells": [], "full": 0, "kept_finest": 0}
+    open_cells = np.zeros((0, 3), dtype=np.int64)
     for level in range(lattice.levels + 1):
         stats["cells"].append(len(index))
         if len(index) == 0:
@@ -98,37 +107,90 @@ def certified_cells(lattice: CellLattice, classify: Classifier, context=None) ->
         unsure = status >= UNSURE
         if level == lattice.levels:
             _fill(kept, index[unsure], 1)
-            _fill(witness, index[status == UNSURE_IN], 1)
-            stats["kept_finest"] = int(unsure.sum())
+            _fill(witness, index[status >= UNSURE_IN], 1)
+            open_cells = index[status == UNSURE]
+            stats["kept_finest"] += int(unsure.sum())
             break
+        if level == lattice.levels - 1:  # the children of CHILDREN_IN cells: kept, witnesses
+            known = status == CHILDREN_IN
+            _fill(kept, index[known], 2)
+            _fill(witness, index[known], 2)
+            stats["kept_finest"] += 8 * int(known.sum())
+            unsure &= ~known
         index, context = _children(index[unsure], None if context is None else context[unsure])
-    return kept, witness, stats
+    return Subdivision(kept, witness, open_cells, stats)
 
 
-def over_reach(lattice: CellLattice, kept: np.ndarray, witness: np.ndarray, probe=None) -> float:
-    """[m] an upper bound on how far a point of the kept cells lies from the set.
+NEIGHBOURS = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) != (0, 0, 0)])
 
-    A point of a kept cell is within half the cell's diagonal of its centre, and that centre is
-    within the distance to the nearest witness centre (a KD-tree over the witnesses' boundary
-    cells, where every nearest witness lies) of a point of the set, or within `probe(centres)`
-    (K,) [m] (a distance to a point found and verified in the set, inf if none; it may lie
-    outside the box) if that is smaller. inf if a kept cell has neither.
+
+def farthest_corner(low: np.ndarray, high: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(K,) [m] the largest distance from boxes [low, high] (K, 3) to points (K, 3): how far any
+    point of a box may lie from that point (NaN points: inf)."""
+    reach = np.maximum(np.abs(points - low), np.abs(points - high))
+    return np.nan_to_num(np.sqrt((reach * reach).sum(axis=1)), nan=np.inf)
+
+
+def witness_bounds(lattice: CellLattice, cells: np.ndarray, witness: np.ndarray, probe=None) -> np.ndarray:
+    """(K,) [m] how far any point of each finest cell `cells` (K, 3) (kept, centre no witness)
+    may lie from the set.
+
+    Such a cell is within its farthest-corner distance of a witness: the centre of a neighbouring
+    witness cell (the 26 neighbours, face neighbours first: within about one cell diagonal) or,
+    if that is more than a diagonal, the point `probe(centres)` (K, 3) [m] found and verified in
+    the set (NaN if none; it may lie outside the box). inf if a cell has neither.
     """
-    from scipy import ndimage
-    from scipy.spatial import cKDTree
-
-    half = lattice.finest_diagonal / 2
-    missing = kept & ~witness
-    if not missing.any():
-        return half if kept.any() else 0.0
-    boundary = witness & ~ndimage.binary_erosion(witness, np.ones((3, 3, 3), dtype=bool), border_value=1)
     size = lattice.finest_size
-    cells = np.argwhere(missing)
-    distance = cKDTree(np.argwhere(boundary) * size).query(cells * size)[0] if boundary.any() else np.full(len(cells), np.inf)
-    if probe is not None:
-        far = np.flatnonzero(distance > half)
-        distance[far] = np.minimum(distance[far], probe(lattice.box_min + (cells[far] + 0.5) * size))
-    return float(distance.max()) + half
+    bound = np.full(len(cells), np.inf)
+    offsets = NEIGHBOURS[np.argsort(np.linalg.norm((np.abs(NEIGHBOURS) + 0.5) * size, axis=1), kind="stable")]
+    shape = np.array(witness.shape)
+    for offset in offsets:
+        open_rows = np.flatnonzero(~np.isfinite(bound))
+        if len(open_rows) == 0:
+            break
+        neighbours = cells[open_rows] + offset
+        inside = ((neighbours >= 0) & (neighbours < shape)).all(axis=1)
+        hit = np.zeros(len(neighbours), dtype=bool)
+        hit[inside] = witness[tuple(neighbours[inside].T)]
+        bound[open_rows[hit]] = np.linalg.norm((np.abs(offset) + 0.5) * size)
+    far = np.flatnonzero(bound > lattice.finest_diagonal)
+    if probe is not None and len(far):
+        low = lattice.box_min + cells[far] * size
+        bound[far] = np.minimum(bound[far], farthest_corner(low, low + size, probe(low + size / 2)))
+    return bound
+
+
+def over_reach(lattice: CellLattice, open_cells: np.ndarray, witness: np.ndarray, probe=None) -> float:
+    """[m] an upper bound on how far a point of a set of kept cells lies from the set: half a
+    diagonal for a cell whose centre is a witness, `witness_bounds` for the `open_cells`."""
+    return float(max(witness_bounds(lattice, open_cells, witness, probe).max(initial=0.0), lattice.finest_diagonal / 2))
+
+
+LOOK_AGAIN_DEPTHS = (1, 2, 3)  # a loose cell is looked at again in 2^depth parts per axis
+
+
+def drop_loose_cells(lattice: CellLattice, cells: Subdivision, classify: Classifier, limit: float, probe=None) -> Subdivision:
+    """Look again at the open cells whose `witness_bounds` exceed `limit` [m]: a cell whose
+    parts (8, then 64, then 512) the classifier proves all FREE is dropped (from `kept` in place, and from
+    the open cells). Returns the subdivision without them, "dropped" counted in its statistics."""
+    bound = witness_bounds(lattice, cells.open_cells, cells.witness, probe)
+    loose = np.flatnonzero(bound > limit)
+    size = lattice.finest_size
+    dropped = []
+    for depth in LOOK_AGAIN_DEPTHS:
+        if len(loose) == 0:
+            break
+        parts = 1 << depth
+        offsets = (np.stack(np.meshgrid(*[np.arange(parts)] * 3, indexing="ij"), axis=-1).reshape(-1, 3) + 0.5) / parts
+        centres = lattice.box_min + (cells.open_cells[loose][:, None, :] + offsets[None]) * size
+        status, _ = classify(centres.reshape(-1, 3), size / (2 * parts), None)
+        free = (status.reshape(len(loose), -1) == FREE).all(axis=1)
+        dropped.append(loose[free])
+        loose = loose[~free]
+    dropped = np.concatenate(dropped) if dropped else np.zeros(0, dtype=np.int64)
+    cells.kept[tuple(cells.open_cells[dropped].T)] = False
+    stats = dict(cells.stats, dropped=len(dropped))
+    return Subdivision(cells.kept, cells.witness, np.delete(cells.open_cells, dropped, axis=0), stats)
 
 
 def _fill(kept: np.ndarray, index: np.ndarray, block: int) -> None:

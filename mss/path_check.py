@@ -18,16 +18,14 @@ What is checked on a move D1 -> D2 (D(s) = D1 + s (D2 - D1) / L, s in [0, L] met
   also collides; a swept set that reaches inside from an outside end crosses the surface.
 - Cable lengths: |P_i - D(s)| is convex in s, so its maximum is at an end and its minimum is the
   distance from P_i to the segment; both are checked against `cable_length_limits` exactly.
-- Tensions: certified, not sampled. At a point with tension margin m > 0 (both ends of the force
-  range) every point within rho = m sigma / (alpha + m beta) is force-feasible, where sigma is the
-  smallest singular value of the structure matrix, alpha = 2 f_max sum_i 1/l_i and
-  beta = 2 sqrt(sum_i 1/l_i^2): a tension vector f* with margin m stays feasible after the
-  correction -A'^+ (A' - A) f*, whose size is at most |Delta| alpha / (sigma - |Delta| beta) since
-  |u_i' - u_i| <= 2 |Delta| / l_i. The move is sampled and the samples refined (halving) until
-  the certified radii of every two neighbours cover the gap between them. A sample with a
-  negative margin makes the move infeasible for certain (the crossing before it is bisected to
-  TENSION_RESOLUTION to say where); a gap still uncovered at TENSION_RESOLUTION (the margin is
-  that close to 0 there) is reported as infeasible too, so "feasible" is always proven.
+- Tensions: certified, not sampled. `mss.force_certificate.force_radii` gives every sample a
+  radius within which every D is force-feasible (both ends of the force range; first order in
+  the move, with its second-order rest bounded; the same certificate the safe force map's cells
+  use). The move is sampled and the samples refined (halving) until the certified radii of every
+  two neighbours cover the gap between them. A sample with a negative margin makes the move
+  infeasible for certain (the crossing before it is bisected to TENSION_RESOLUTION to say
+  where); a gap still uncovered at TENSION_RESOLUTION (the margin is that close to 0 there) is
+  reported as infeasible too, so "feasible" is always proven.
 
 What is exact and what is conservative: the sweeps are exact for capsule-shaped cables and rod
 (up to FCL's distance accuracy, ~1e-9 m for triangle pairs, GJK's tolerance for primitives);
@@ -44,6 +42,7 @@ import numpy as np
 
 from .collision import fcl_obstacle, has_coupling_rod, inside_surface, objects_collide, quaternion_z_to
 from .conditions import MARGIN_TOLERANCE
+from .force_certificate import force_radii
 from .kinematics import cable_geometry
 from .tension import tension_margin
 
@@ -215,33 +214,13 @@ def cable_length_problems(mss, start, end, move: int, pulley_names) -> list:
 
 def _tension_at(mss, points):
     cables = cable_geometry(mss.pulley_positions, points)
-    result = tension_margin(cables.directions, mss.tension_limits, mss.suspension_force_range)
-    return result, cables
-
-
-def certified_radius(directions, lengths, margin, f_max: float) -> np.ndarray:
-    """(N,) radius [m] around each point within which the tension margin stays >= 0.
-
-    rho = m sigma / (alpha + m beta) (module docstring); 0 where the margin is not positive or
-    the structure matrix has no full rank.
-    """
-    matrices = np.nan_to_num(np.asarray(directions, float)).transpose(0, 2, 1)  # (N, 3, m)
-    sigma = np.linalg.svd(matrices, compute_uv=False)[:, -1]
-    with np.errstate(divide="ignore"):
-        inverse = 1.0 / np.asarray(lengths, float)  # inf on a pulley: radius 0 there
-    alpha = 2.0 * f_max * inverse.sum(axis=1)
-    beta = 2.0 * np.sqrt((inverse**2).sum(axis=1))
-    margin = np.asarray(margin, float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        radius = margin * sigma / (alpha + margin * beta)
-    return np.where((margin > 0) & np.isfinite(margin) & (sigma > 0), radius, 0.0)
+    return tension_margin(cables.directions, mss.tension_limits, mss.suspension_force_range)
 
 
 def tension_problem(mss, start, end, move: int, pulley_names) -> MoveProblem | None:
     """The first point of the move where the tension margin is (or cannot be proven) >= 0."""
     start, end = np.asarray(start, float), np.asarray(end, float)
     length = float(np.linalg.norm(end - start))
-    f_max = mss.tension_limits[1]
     count = max(2, math.ceil(length / TENSION_START_STEP) + 1)
     pending = np.linspace(0.0, length, count)
     s_known, margin, radius = np.empty(0), np.empty(0), np.empty(0)
@@ -249,10 +228,10 @@ def tension_problem(mss, start, end, move: int, pulley_names) -> MoveProblem | N
     direction = (end - start) / length if length > 0 else np.zeros(3)
     while True:
         if len(pending):
-            result, cables = _tension_at(mss, start + pending[:, None] * direction)
+            result = _tension_at(mss, start + pending[:, None] * direction)
             s_known = np.concatenate([s_known, pending])
             margin = np.concatenate([margin, result.margin])
-            radius = np.concatenate([radius, certified_radius(cables.directions, cables.lengths, result.margin, f_max)])
+            radius = np.concatenate([radius, force_radii(mss, start + pending[:, None] * direction).feasible_radius])
             limiting = np.concatenate([limiting, result.limiting_cable])
             bound = np.concatenate([bound, result.limiting_bound])
             order = np.argsort(s_known, kind="stable")
@@ -285,7 +264,7 @@ def _tension_failure(mss, start, direction, s_known, margin, limiting, bound, la
     k_margin, k_cable, k_bound = margin[last], int(limiting[last]), int(bound[last])
     while high - low > TENSION_RESOLUTION:
         middle = (low + high) / 2
-        result, _ = _tension_at(mss, (start + middle * direction)[None])
+        result = _tension_at(mss, (start + middle * direction)[None])
         if result.margin[0] >= -MARGIN_TOLERANCE:
             low = middle
         else:

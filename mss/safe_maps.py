@@ -16,8 +16,11 @@ position of the workspace box lies on a map's surface):
 - infeasible_map: the union of those two and of the cells kept for the cable length limits.
 
 Over-reach: a point of a map lies at most `over_reach[key]` from a non-feasible position of its
-kind, measured on the kept cells (`mss.certified_cells.over_reach`: half a cell diagonal plus
-the largest distance from a kept cell's centre to a centre proven non-feasible).
+kind, measured on the kept cells (`mss.certified_cells.over_reach`: the farthest corner of each
+kept cell from a position proven non-feasible, its own centre, a neighbour's or a probe's). Kept
+cells farther than a cell diagonal from every witness are looked at again in parts and dropped
+when every part is proven feasible, so on the scenes tried the force map's over-reach is the
+finest cell's diagonal (at most DEFAULT_CELL_DIAGONAL, 2 cm).
 """
 
 import time
@@ -26,14 +29,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
-from .certified_cells import CellLattice, cell_lattice, certified_cells, over_reach
+from .certified_cells import CellLattice, Subdivision, cell_lattice, certified_cells, drop_loose_cells, over_reach, witness_bounds
 from .exact_map import exact_collision_map, output_mesh
-from .safe_force import ForceCells, LengthCells, probe_distances
+from .safe_force import ForceCells, LengthCells, length_witnesses, probe_witnesses
 from .solids import to_manifold
-from .voxel_mesh import cells_mesh
+from .voxel_mesh import cells_mesh, fill_non_manifold
 
 BOX_MARGIN = 0.01  # [m] the maps cover the workspace box grown by this, so no workspace point lies on their surface
-DEFAULT_CELL_DIAGONAL = 0.03  # [m] finest cell diagonal of the force and length maps
+DEFAULT_CELL_DIAGONAL = 0.02  # [m] finest cell diagonal of the force and length maps (the lattice's is at most this)
 MAP_KEYS = {"collision_map": "collision_infeasible", "force_map": "force_infeasible", "infeasible_map": "infeasible"}
 
 
@@ -98,17 +101,24 @@ def safe_maps(scene, cell_diagonal: float = DEFAULT_CELL_DIAGONAL) -> SafeMaps:
     collision = exact_collision_map(grown)
     lap("collision_map")
     stats, reach = {}, {}
-    force, force_witness, stats["force"] = certified_cells(lattice, ForceCells(scene.mss).classify)
-    probe = lambda points: probe_distances(scene.mss, points)  # noqa: E731
-    reach["force_infeasible"] = over_reach(lattice, force, force_witness, probe)
+    force_probe = lambda points: probe_witnesses(scene.mss, points)  # noqa: E731
+    length_probe = lambda points: length_witnesses(scene.mss, points)  # noqa: E731
+    force = _map_cells(lattice, ForceCells(scene.mss).classify, force_probe)
+    stats["force"] = force.stats
+    reach["force_infeasible"] = over_reach(lattice, force.open_cells, force.witness, force_probe) if force.kept.any() else 0.0
     lap("force_cells")
-    lengths, length_witness, stats["lengths"] = certified_cells(lattice, LengthCells(scene.mss).classify)
+    lengths = _map_cells(lattice, LengthCells(scene.mss).classify, length_probe)
+    stats["lengths"] = lengths.stats
     lap("length_cells")
     reach["collision_infeasible"] = max(collision.d_space_bound.values(), default=0.0)
-    other = force | lengths
-    reach["infeasible"] = max(reach["collision_infeasible"], over_reach(lattice, other, force_witness | length_witness, probe))
-    force_mesh = cells_mesh(force, lattice.box_min, lattice.finest_size)
-    other_mesh = cells_mesh(other, lattice.box_min, lattice.finest_size) if lengths.any() else force_mesh
+    other = _union(lattice, force, lengths) if lengths.kept.any() else force
+    del lengths
+    nearer = lambda points: _nearer(points, force_probe(points), length_probe(points))  # noqa: E731
+    other_reach = over_reach(lattice, other.open_cells, other.witness, nearer) if other.kept.any() else 0.0
+    reach["infeasible"] = max(reach["collision_infeasible"], other_reach)
+    force_mesh = cells_mesh(force.kept, lattice.box_min, lattice.finest_size)
+    other_mesh = cells_mesh(other.kept, lattice.box_min, lattice.finest_size) if other is not force else force_mesh
+    del force, other
     meshes = {
         "collision_map": collision.mesh,
         "force_map": force_mesh,
@@ -116,6 +126,30 @@ def safe_maps(scene, cell_diagonal: float = DEFAULT_CELL_DIAGONAL) -> SafeMaps:
     }
     lap("meshes")
     return SafeMaps(lattice, meshes, reach, scene.mss.coupling_offset, timings, stats)
+
+
+def _map_cells(lattice: CellLattice, classify, probe) -> Subdivision:
+    """The certified cells of one map: subdivided, loose cells looked at again (so that every kept
+    cell has a witness within about a cell diagonal), then filled to a manifold."""
+    cells = drop_loose_cells(lattice, certified_cells(lattice, classify), classify, lattice.finest_diagonal, probe)
+    added = fill_non_manifold(cells.kept, lambda added: witness_bounds(lattice, added, cells.witness))
+    return cells._replace(open_cells=np.concatenate([cells.open_cells, added]))
+
+
+def _union(lattice: CellLattice, first: Subdivision, second: Subdivision) -> Subdivision:
+    """The cells of either map (filled to a manifold); open where neither has a witness."""
+    kept, witness = first.kept | second.kept, first.witness | second.witness
+    cells = np.concatenate([first.open_cells, second.open_cells])
+    cells = cells[~witness[tuple(cells.T)]]
+    cells = np.stack(np.unravel_index(np.unique(np.ravel_multi_index(cells.T, kept.shape)), kept.shape), axis=1)
+    added = fill_non_manifold(kept, lambda added: witness_bounds(lattice, added, witness))
+    return Subdivision(kept, witness, np.concatenate([cells, added]), {})
+
+
+def _nearer(points: np.ndarray, first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """Per point, the nearer of two witness points (NaN: none)."""
+    far = lambda w: np.nan_to_num(np.linalg.norm(w - points, axis=1), nan=np.inf)  # noqa: E731
+    return np.where((far(second) < far(first))[:, None], second, first)
 
 
 def mesh_union(first: trimesh.Trimesh, second: trimesh.Trimesh) -> trimesh.Trimesh:

@@ -160,7 +160,7 @@ def _fast_margins(u: np.ndarray, f_min: float, f_max: float, forces) -> list[Ten
     volume = np.empty(n_points)
     for start in range(0, n_points, POINTS_PER_BLOCK):  # blocks small enough to stay in cache
         block = slice(start, start + POINTS_PER_BLOCK)
-        margins[:, block], lines[:, block], volume[block] = _dual_margins(
+        margins[:, block], lines[:, block], volume[block], _ = _dual_margins(
             u[block], f_min, f_max, forces)
     closed = volume > VOLUME_TOL  # False where NaN
     if closed.all():  # the usual case: no LP, no masked copies
@@ -177,7 +177,7 @@ def _fast_margins(u: np.ndarray, f_min: float, f_max: float, forces) -> list[Ten
     return results
 
 
-def _dual_margins(u: np.ndarray, f_min: float, f_max: float, forces):
+def _dual_margins(u: np.ndarray, f_min: float, f_max: float, forces, attribute: bool = True):
     """Exact margins of a block of points where A has rank 3: the LP dual, in closed form.
 
     With f = mid + delta (mid, half: centre and half-width of [f_min, f_max]) the margin is
@@ -196,7 +196,8 @@ def _dual_margins(u: np.ndarray, f_min: float, f_max: float, forces):
     multiplier of cable i's bound is proportional to |u_i . w|.
 
     u: (B, m, 3). Returns margins (F, B) [N] and limiting lines (F, B) as in `_store`, one row
-    per force end, and the volume s1*s2*s3 (B,) = sqrt(sum of the squared 3x3 minors of A).
+    per force end (None unless `attribute`), the volume s1*s2*s3 (B,) = sqrt(sum of the squared
+    3x3 minors of A) and the optimal pairs (F, B), indices into `cable_pairs(m)`.
     """
     n_points, m = u.shape[:2]
     half, mid = (f_max - f_min) / 2, (f_max + f_min) / 2
@@ -204,7 +205,7 @@ def _dual_margins(u: np.ndarray, f_min: float, f_max: float, forces):
     r_mid = -mid * x.sum(axis=0), -mid * y.sum(axis=0), -mid * z.sum(axis=0)  # r - (0, 0, f_z)
     largest, best = np.zeros((len(forces), n_points)), np.zeros((len(forces), n_points), int)
     volume2, dot, term, l1 = (np.zeros(n_points) for _ in range(4))
-    pairs = list(combinations(range(m), 2))
+    pairs = cable_pairs(m)
     with np.errstate(divide="ignore", invalid="ignore"):  # 0/0 at w = 0, NaN rows: not larger
         for p, (a, b) in enumerate(pairs):
             w = y[a] * z[b] - z[a] * y[b], z[a] * x[b] - x[a] * z[b], x[a] * y[b] - y[a] * x[b]
@@ -223,10 +224,34 @@ def _dual_margins(u: np.ndarray, f_min: float, f_max: float, forces):
                 larger = ratio > largest[k]
                 np.copyto(largest[k], ratio, where=larger)
                 best[k][larger] = p
+    if not attribute:
+        return half - largest, None, np.sqrt(volume2), best
     first, second = np.array(pairs).T
     lines = np.array([_limiting_line(x, y, z, first[pair], second[pair], r_mid, f_z)
                       for pair, f_z in zip(best, forces)])
-    return half - largest, lines, np.sqrt(volume2)
+    return half - largest, lines, np.sqrt(volume2), best
+
+
+def cable_pairs(m: int) -> list[tuple[int, int]]:
+    """The cable pairs (a, b), a < b, of the closed form, in the order its pair indices use."""
+    return list(combinations(range(m), 2))
+
+
+def closed_form_margins(directions, tension_limits, forces):
+    """Margins (F, N) [N] and optimal pairs (F, N) (indices into `cable_pairs(m)`) of the closed
+    form for each force f_z in `forces` (F,), and the mask (N,) of points where it holds (A of
+    rank 3; elsewhere its values mean nothing). The optimal pair (a, b) names the dual vertex
+    w = u_a x u_b, from which `mss.force_certificate` rebuilds an optimal distribution.
+    """
+    u = np.asarray(directions, dtype=float)
+    f_min, f_max = map(float, tension_limits)
+    n_points = len(u)
+    margins, pairs = np.empty((len(forces), n_points)), np.empty((len(forces), n_points), int)
+    volume = np.empty(n_points)
+    for start in range(0, n_points, POINTS_PER_BLOCK):
+        block = slice(start, start + POINTS_PER_BLOCK)
+        margins[:, block], _, volume[block], pairs[:, block] = _dual_margins(u[block], f_min, f_max, forces, attribute=False)
+    return margins, pairs, volume > VOLUME_TOL
 
 
 def _limiting_line(x, y, z, a, b, r_mid, f_z):

@@ -9,7 +9,8 @@ from mss.collision import collisions_reference
 from mss.errors import MssError
 from mss.evaluate import check_points
 from mss.kinematics import cable_geometry
-from mss.path_check import certified_radius, check_path
+from mss.force_certificate import force_radii
+from mss.path_check import check_path
 from mss.path_file import PathFileError, read_path_csv
 from mss.scene import Cylinder, Obstacle, Pose
 from mss.tension import tension_margin
@@ -78,10 +79,9 @@ def test_the_certified_radius_keeps_the_margin_non_negative():
     scene = path_scene([])
     rng = np.random.default_rng(11)
     centres = rng.uniform((0.5, 0.5, 0.5), (3.5, 3.5, 2.5), size=(300, 3))
-    cables = cable_geometry(scene.mss.pulley_positions, centres)
-    margin = tension_margin(cables.directions, scene.mss.tension_limits, scene.mss.suspension_force_range).margin
-    radius = certified_radius(cables.directions, cables.lengths, margin, scene.mss.tension_limits[1])
-    assert (radius > 0).sum() > 100 and (radius[margin <= 0] == 0).all()
+    radii = force_radii(scene.mss, centres)
+    radius = radii.feasible_radius
+    assert (radius > 0).sum() > 100 and (radius[radii.margin < 0] == 0).all()
     keep = radius > 0
     directions = rng.normal(size=(keep.sum(), 20, 3))
     directions /= np.linalg.norm(directions, axis=2, keepdims=True)

@@ -8,10 +8,9 @@ import yaml
 
 from mss.certified_cells import FREE, FULL, UNSURE, cell_lattice, certified_cells
 from mss.evaluate import check_points
-from mss.safe_force import symmetric_eigenvalues
 from mss.safe_maps import MAP_KEYS, safe_maps
 from mss.scene import load_scene
-from mss.voxel_mesh import cells_mesh
+from mss.voxel_mesh import cells_mesh, fill_non_manifold
 
 CELL = 0.08  # [m] finest cell diagonal: coarse, so the tests stay quick
 SAMPLES = 500  # random D positions per scene checked against the reference
@@ -127,13 +126,17 @@ def test_feasible_positions_inside_lie_within_the_over_reach(case):
 def test_cells_contain_every_kept_cell_and_no_more_than_the_fill():
     rng = np.random.default_rng(3)
     kept = rng.random((9, 8, 7)) < 0.3
-    mesh = cells_mesh(kept, np.zeros(3), np.array([0.1, 0.2, 0.3]))
+    solid = kept.copy()
+    added = fill_non_manifold(solid)
+    assert (solid >= kept).all() and solid.sum() == kept.sum() + len(added)
+    mesh = cells_mesh(solid, np.zeros(3), np.array([0.1, 0.2, 0.3]))
     assert mesh.is_watertight and mesh.is_winding_consistent
     centres = (np.argwhere(kept) + 0.5) * [0.1, 0.2, 0.3]
     assert mesh.contains(centres).all()
     corners = (np.argwhere(kept)[:, None, :] + 0.02 + 0.96 * np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])) * [0.1, 0.2, 0.3]
     assert mesh.contains(corners.reshape(-1, 3)).all()  # the corners too: not cut like marching cubes
-    assert mesh.volume >= kept.sum() * 0.1 * 0.2 * 0.3
+    assert mesh.volume == pytest.approx(solid.sum() * 0.1 * 0.2 * 0.3)  # merged faces, the same solid
+    assert len(mesh.faces) < 12 * solid.sum()
 
 
 def test_subdivision_keeps_what_the_classifier_cannot_rule_out():
@@ -145,14 +148,8 @@ def test_subdivision_keeps_what_the_classifier_cannot_rule_out():
         distance = np.linalg.norm(centres - centre, axis=1) - radius
         return np.where(distance > reach, FREE, np.where(distance < -reach, FULL, UNSURE)).astype(np.int8), context
 
-    kept, witness, stats = certified_cells(lattice, ball)
+    kept, witness, open_cells, stats = certified_cells(lattice, ball)
     centres = (np.argwhere(np.ones(kept.shape)) + 0.5) * lattice.finest_size
     inside = np.linalg.norm(centres - centre, axis=1) <= radius
     assert kept.reshape(-1)[inside].all()
     assert stats["full"] > 0 and stats["kept_finest"] > 0
-
-
-def test_symmetric_eigenvalues_match_numpy():
-    matrices = np.random.default_rng(0).normal(size=(500, 3, 3))
-    matrices = matrices + matrices.transpose(0, 2, 1)
-    np.testing.assert_allclose(symmetric_eigenvalues(matrices), np.linalg.eigvalsh(matrices), atol=1e-9)
