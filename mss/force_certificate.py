@@ -160,19 +160,20 @@ def _infeasible_radius(u, lengths, f_min, f_max, f_z, pair):
     return _smallest_root(c0, c1, c2) * (1 - 1e-9)
 
 
-def force_radii(mss, points) -> ForceRadii:
-    """Margins and certified radii (`ForceRadii`) at D positions `points` (N, 3) [m] of `mss`."""
+def force_radii(mss, points, infeasible: bool = True) -> ForceRadii:
+    """Margins and certified radii (`ForceRadii`) at D positions `points` (N, 3) [m] of `mss`;
+    without `infeasible` the infeasible radius is left 0 (not computed)."""
     points = np.atleast_2d(np.asarray(points, float))
     n = len(points)
     result = ForceRadii(np.empty(n), np.empty(n), np.empty(n), np.empty((n, 3)))
     for start in range(0, n, POINTS_PER_BLOCK):  # blocks whose (m, block) arrays stay in cache
         block = slice(start, start + POINTS_PER_BLOCK)
-        for whole, part in zip(result, _block_radii(mss, points[block])):
+        for whole, part in zip(result, _block_radii(mss, points[block], infeasible)):
             whole[block] = part
     return result
 
 
-def _block_radii(mss, points) -> ForceRadii:
+def _block_radii(mss, points, with_infeasible: bool) -> ForceRadii:
     lengths, directions = cables(mss.pulley_positions, points)
     f_min, f_max = map(float, mss.tension_limits)
     forces = sorted(set(mss.suspension_force_range))
@@ -189,7 +190,7 @@ def _block_radii(mss, points) -> ForceRadii:
         radius, grad = _feasible_radius(u[:, :, rows], l_t[:, rows], f_min, f_max, f_z, end[rows], pair[rows])
         feasible[rows] = np.minimum(feasible[rows], radius)
         gradient[:, rows] = np.where(worse[rows] == k, grad, gradient[:, rows])
-        rows = np.flatnonzero(closed & (end < -MARGIN_TOLERANCE))
+        rows = np.flatnonzero(closed & (end < -MARGIN_TOLERANCE) if with_infeasible else np.zeros(n, dtype=bool))
         radius = _infeasible_radius(u[:, :, rows], l_t[:, rows], f_min, f_max, f_z, pair[rows])
         infeasible[rows] = np.maximum(infeasible[rows], np.minimum(radius, reach[rows]))
     if not closed.all():  # rank-deficient points: the exact margin from the LP path, no radius

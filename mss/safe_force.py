@@ -81,14 +81,17 @@ def length_witnesses(mss, points) -> np.ndarray:
 
 
 class ForceCells:
-    """W_f classifier of a scene's MSS: `classify(centres, half, context)`."""
+    """W_f classifier of a scene's MSS: `classify(centres, half, context)`. Cells of half
+    diagonal `finest_reach` [m] or less are kept whether FULL or UNSURE_IN, so their infeasible
+    radius is not computed."""
 
-    def __init__(self, mss):
+    def __init__(self, mss, finest_reach: float = 0.0):
         self.mss = mss
+        self.finest_reach = finest_reach
 
     def classify(self, centres: np.ndarray, half: np.ndarray, context):
         reach = float(np.linalg.norm(half))
-        radii = force_radii(self.mss, centres)
+        radii = force_radii(self.mss, centres, infeasible=reach > self.finest_reach * (1 + 1e-9))
         centre_in = radii.margin < -MARGIN_TOLERANCE
         status = np.where(radii.feasible_radius >= reach, FREE, np.where(radii.infeasible_radius >= reach, FULL, UNSURE))
         status[(status == UNSURE) & centre_in] = UNSURE_IN

@@ -103,7 +103,7 @@ def safe_maps(scene, cell_diagonal: float = DEFAULT_CELL_DIAGONAL) -> SafeMaps:
     stats, reach = {}, {}
     force_probe = lambda points: probe_witnesses(scene.mss, points)  # noqa: E731
     length_probe = lambda points: length_witnesses(scene.mss, points)  # noqa: E731
-    force = _map_cells(lattice, ForceCells(scene.mss).classify, force_probe)
+    force = _map_cells(lattice, ForceCells(scene.mss, lattice.finest_diagonal / 2).classify, force_probe)
     stats["force"] = force.stats
     reach["force_infeasible"] = over_reach(lattice, force.open_cells, force.witness, force_probe) if force.kept.any() else 0.0
     lap("force_cells")
@@ -111,9 +111,9 @@ def safe_maps(scene, cell_diagonal: float = DEFAULT_CELL_DIAGONAL) -> SafeMaps:
     stats["lengths"] = lengths.stats
     lap("length_cells")
     reach["collision_infeasible"] = max(collision.d_space_bound.values(), default=0.0)
-    other = _union(lattice, force, lengths) if lengths.kept.any() else force
-    del lengths
     nearer = lambda points: _nearer(points, force_probe(points), length_probe(points))  # noqa: E731
+    other = _union(lattice, force, lengths, nearer) if lengths.kept.any() else force
+    del lengths
     other_reach = over_reach(lattice, other.open_cells, other.witness, nearer) if other.kept.any() else 0.0
     reach["infeasible"] = max(reach["collision_infeasible"], other_reach)
     force_mesh = cells_mesh(force.kept, lattice.box_min, lattice.finest_size)
@@ -132,17 +132,17 @@ def _map_cells(lattice: CellLattice, classify, probe) -> Subdivision:
     """The certified cells of one map: subdivided, loose cells looked at again (so that every kept
     cell has a witness within about a cell diagonal), then filled to a manifold."""
     cells = drop_loose_cells(lattice, certified_cells(lattice, classify), classify, lattice.finest_diagonal, probe)
-    added = fill_non_manifold(cells.kept, lambda added: witness_bounds(lattice, added, cells.witness))
+    added = fill_non_manifold(cells.kept, lambda added: witness_bounds(lattice, added, cells.witness, probe))
     return cells._replace(open_cells=np.concatenate([cells.open_cells, added]))
 
 
-def _union(lattice: CellLattice, first: Subdivision, second: Subdivision) -> Subdivision:
+def _union(lattice: CellLattice, first: Subdivision, second: Subdivision, probe) -> Subdivision:
     """The cells of either map (filled to a manifold); open where neither has a witness."""
     kept, witness = first.kept | second.kept, first.witness | second.witness
     cells = np.concatenate([first.open_cells, second.open_cells])
     cells = cells[~witness[tuple(cells.T)]]
     cells = np.stack(np.unravel_index(np.unique(np.ravel_multi_index(cells.T, kept.shape)), kept.shape), axis=1)
-    added = fill_non_manifold(kept, lambda added: witness_bounds(lattice, added, witness))
+    added = fill_non_manifold(kept, lambda added: witness_bounds(lattice, added, witness, probe))
     return Subdivision(kept, witness, np.concatenate([cells, added]), {})
 
 

@@ -45,17 +45,17 @@ def _bad_patterns() -> np.ndarray:
 
 
 def _exposed_faces(padded: np.ndarray):
-    """Per axis and sign (+1 entering the solid going +axis, -1 leaving): the faces' lattice
-    plane and in-plane cell indices (a, b, c) of a padded solid."""
+    """Per axis and sign (+1 entering the solid going +axis, -1 leaving): the lattice
+    coordinates (K, 3) of each exposed face's lowest corner, of a padded solid."""
     faces = []
     for axis, u, v in _FACE_AXES:
-        lower = np.moveaxis(padded, axis, 0)
-        change = lower[1:] != lower[:-1]
-        a, b, c = np.nonzero(change)
-        entering = lower[1:][a, b, c]
-        index = np.empty((len(a), 3), dtype=np.int64)  # lattice coordinates of the face's lowest corner
-        others = [k for k in range(3) if k != axis]
-        index[:, axis], index[:, others[0]], index[:, others[1]] = a + 1, b, c
+        ahead = [slice(None)] * 3
+        behind = [slice(None)] * 3
+        ahead[axis], behind[axis] = slice(1, None), slice(None, -1)
+        change = padded[tuple(ahead)] != padded[tuple(behind)]  # C-contiguous: nonzero is fast
+        index = np.stack(np.nonzero(change), axis=1)
+        entering = padded[tuple(ahead)][tuple(index.T)]
+        index[:, axis] += 1
         for sign in (1, -1):
             faces.append((axis, u, v, sign, index[entering == (sign == 1)]))
     return faces
@@ -110,16 +110,16 @@ def _distinct(index: np.ndarray, shape) -> np.ndarray:
 
 def _surface_vertices(padded: np.ndarray) -> np.ndarray:
     """(V, 3) distinct lattice vertices of the exposed faces of a padded solid."""
-    shape = np.array(padded.shape) + 1
-    ids = []
-    for axis, u, v, _, corner in _exposed_faces(padded):
+    shape = tuple(np.array(padded.shape) + 1)
+    marked = np.zeros(shape, dtype=bool)  # a dense mark is much faster than np.unique here
+    for _, u, v, _, corner in _exposed_faces(padded):
         for du in (0, 1):
             for dv in (0, 1):
                 shifted = corner.copy()
                 shifted[:, u] += du
                 shifted[:, v] += dv
-                ids.append(np.ravel_multi_index(shifted.T, shape))
-    return np.stack(np.unravel_index(np.unique(np.concatenate(ids)), shape), axis=1)
+                marked[tuple(shifted.T)] = True
+    return np.stack(np.nonzero(marked), axis=1)
 
 
 def _rectangles(plane_axis: int, u: int, v: int, corner: np.ndarray) -> np.ndarray:
@@ -158,9 +158,10 @@ def cells_mesh(solid: np.ndarray, origin, size) -> trimesh.Trimesh:
         index[:, axis], index[:, u], index[:, v] = plane, pu, pv
         return np.ravel_multi_index(index.T, shape)
 
-    corners = np.unique(np.concatenate([
-        lattice_ids(axis, u, v, np.repeat(r[:, 0], 4), r[:, [1, 2, 2, 1]].ravel(), r[:, [3, 3, 4, 4]].ravel())
-        for axis, u, v, _, r in pieces]))
+    marked = np.zeros(int(np.prod(shape)), dtype=bool)  # a dense mark is much faster than np.unique here
+    for axis, u, v, _, r in pieces:
+        marked[lattice_ids(axis, u, v, np.repeat(r[:, 0], 4), r[:, [1, 2, 2, 1]].ravel(), r[:, [3, 3, 4, 4]].ravel())] = True
+    corners = np.flatnonzero(marked)
     vertex_ids, centres, triangles = [corners], [], []
     for axis, u, v, reverse, r in pieces:
         du, dv = r[:, 2] - r[:, 1], r[:, 4] - r[:, 3]
@@ -174,7 +175,7 @@ def cells_mesh(solid: np.ndarray, origin, size) -> trimesh.Trimesh:
         pu = np.select([step < a, step < a + b, step < 2 * a + b], [u0 + step, u1, u1 - (step - a - b)], u0)
         pv = np.select([step < a, step < a + b, step < 2 * a + b], [v0, v0 + (step - a), v1], v1 - (step - 2 * a - b))
         ids = lattice_ids(axis, u, v, r[owner, 0], pu, pv)
-        member = corners[np.minimum(np.searchsorted(corners, ids), len(corners) - 1)] == ids
+        member = marked[ids]
         owner, ids = owner[member], ids[member]
         members = np.bincount(owner, minlength=len(r))
         first = np.cumsum(members) - members
