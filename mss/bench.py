@@ -124,8 +124,10 @@ def safe_map_time(scene, reference_seconds: float, out) -> dict:
     out("  safe maps: over-reach " + ", ".join(f"{k} {v:.4f} m" for k, v in safe.over_reach.items())
         + "; volumes " + ", ".join(f"{k} {v:.3f} m^3" for k, v in safe.volumes.items())
         + f"; peak memory of this process {peak_rss_mb():,.0f} MB")
+    triangles = {stem: len(mesh.faces) for stem, mesh in safe.meshes_d.items()}
+    out("  safe maps: triangles " + ", ".join(f"{k} {v:,}" for k, v in triangles.items()))
     return {"seconds": seconds, "share_of_reference": share, "timings_s": dict(safe.timings),
-            "over_reach_m": dict(safe.over_reach), "volume_m3": safe.volumes}
+            "over_reach_m": dict(safe.over_reach), "volume_m3": safe.volumes, "triangles": triangles}
 
 
 def _triangles(scene) -> int:

@@ -126,8 +126,9 @@ def _feasible_radius(u, lengths, f_min, f_max, f_z, margin, pair):
         return np.stack([sum(stiffness[min(p, q), max(p, q)] * vector[q] for q in range(3)) for p in range(3)])
 
     v = (u * sign).sum(axis=1)
-    det_m = _dot(w, v)
-    row_psi = apply(w) / det_m
+    normal = _cross(u_a, u_b)  # M^-1 has rows (u_b x v, v x u_a, u_a x u_b) / det M, det M = v . (u_a x u_b)
+    det_m = _dot(normal, v)
+    row_psi = apply(normal) / det_m
     row_a = apply(_cross(u_b, v)) / det_m
     row_b = apply(_cross(v, u_a)) / det_m
     size = np.broadcast_to(np.sqrt(_dot(row_psi, row_psi)), (m, n)).copy()
@@ -184,7 +185,7 @@ def _block_radii(mss, points, with_infeasible: bool) -> ForceRadii:
     margin = np.where(closed, margins.min(axis=0), np.nan)
     feasible, infeasible, gradient = np.where(margin >= 0, reach, 0.0), np.zeros(n), np.zeros((3, n))
     worse = margins.argmin(axis=0)
-    u, l_t = directions.transpose(2, 1, 0), lengths.T
+    u, l_t = np.ascontiguousarray(directions.transpose(2, 1, 0)), np.ascontiguousarray(lengths.T)  # (3, m, N): sums over m stay fast
     for k, (end, pair, f_z) in enumerate(zip(margins, pairs, forces)):
         rows = np.flatnonzero(margin >= 0)
         radius, grad = _feasible_radius(u[:, :, rows], l_t[:, rows], f_min, f_max, f_z, end[rows], pair[rows])
