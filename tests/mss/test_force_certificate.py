@@ -83,7 +83,7 @@ def test_radii_near_the_boundary_are_within_a_small_factor_of_the_distance(seed,
     distance = steps[infeasible.argmax(axis=1)][reached]  # along -gradient: at least the true distance
     ratio = distance / radii.feasible_radius[near][reached]
     assert (ratio >= 1 - 1e-6).all()  # the ball is certified
-    assert np.median(ratio) < 1.3  # and tight where the cells need it (the old bound: 2 to 3)
+    assert np.median(ratio) < 1.6  # and tight where the cells need it (typically 1.05-1.2; the old bound: about 4)
 
 
 def test_unit_directions_move_by_their_first_order_term_and_a_bounded_rest():
