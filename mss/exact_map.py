@@ -90,6 +90,9 @@ from .timing import Stopwatch
 FAR_MARGIN = 1.01  # the far copy of a shadow lies 1 % beyond the farthest box corner
 PARALLEL_FROM = 200  # grown pieces from which the per-cable unions run in worker processes
 OUTPUT_TOLERANCE = 1e-6  # [m] manifold3d simplification of the final mesh (merges coplanar faces)
+BRIDGE = 5e-5  # [m] half-size of the boxes that join a solid touching itself along an edge
+OUTPUT_GROWTH = OUTPUT_TOLERANCE + BRIDGE * math.sqrt(3)  # [m] how far `output_mesh` may reach beyond its solid
+MAX_BRIDGE_ROUNDS = 4
 
 
 @dataclass(frozen=True)
@@ -103,7 +106,8 @@ class ExactCollisionMap:
         "obstacle:<name>" for primitives replaced by polytopes and for meshes whose nearly convex
         pieces stand as their hulls (absent: exact, e.g. a box).
     d_space_bound: [m] per cable, the largest distance in D space by which its shadow may exceed
-        the true one (excess times the lever |D - P| / |x - P|, bounded over the box).
+        the true one (the cable's and obstacles' excess times the lever |D - P| / |x - P|, bounded
+        over the box).
     pulley_blocked: indices of cables whose pulley lies in a grown obstacle (map = whole box).
     pieces: convex pieces per obstacle and "per_triangle" pieces used.
     timings: seconds per stage.
@@ -116,6 +120,14 @@ class ExactCollisionMap:
     pulley_blocked: tuple
     pieces: dict
     timings: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def over_reach(self) -> float:
+        """[m] how far a point of the map may lie from a colliding D: the largest cable bound, the
+        platform's and rod's excess (with the obstacles'), and what `output_mesh` may add."""
+        obstacle = max([value for key, value in self.excess.items() if key.startswith("obstacle:")], default=0.0)
+        at_d = [self.excess[key] + obstacle for key in ("platform", "rod") if key in self.excess]
+        return max([*self.d_space_bound.values(), *at_d], default=0.0) + OUTPUT_GROWTH
 
     def contains(self, points) -> np.ndarray:
         """(N,) bool: points inside the map (embree; undefined within ~1e-6 m of its surface)."""
@@ -332,8 +344,9 @@ def exact_collision_map(scene, tolerance: float = GROWTH_TOLERANCE, workers: int
     lap("unions")
 
     blocked = tuple(i for i, (_, is_blocked, _) in enumerate(results[:-1]) if is_blocked)
+    obstacle_excess = max([value for key, value in excess.items() if key.startswith("obstacle:")], default=0.0)
     d_space_bound = {
-        i: cable_excess * reaches[i] / nearest if math.isfinite(nearest) and nearest > 0 else 0.0
+        i: (cable_excess + obstacle_excess) * reaches[i] / nearest if math.isfinite(nearest) and nearest > 0 else 0.0
         for i, (_, _, nearest) in enumerate(results[:-1])
     }
     box = box_solid(box_min, box_max)
@@ -366,19 +379,39 @@ def output_mesh(solid: m3d.Manifold) -> trimesh.Trimesh:
     which an STL reader merges into non-manifold edges. So: simplify to OUTPUT_TOLERANCE (1 um;
     it also merges coplanar faces, about 5x fewer triangles), round the vertices to float32,
     weld equal ones and drop the faces that collapse. The volume changes by ~1e-8 relative.
+    Where the solid touches itself along an edge (two shadows meeting edge to edge: four faces
+    on one edge once the duplicated vertices are welded), a small box (BRIDGE half-size) is added
+    around each such edge and the rest repeated; the map only grows, by at most OUTPUT_GROWTH.
     """
     if solid.is_empty():
         return trimesh.Trimesh()
-    for simplified in (solid.set_tolerance(OUTPUT_TOLERANCE), solid):
-        vertices, faces = manifold_arrays(simplified)
-        mesh = trimesh.Trimesh(vertices.astype(np.float32).astype(np.float64), faces, process=True)
-        faces = mesh.faces
-        collapsed = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
-        mesh.update_faces(~collapsed)
-        mesh.remove_unreferenced_vertices()
-        if mesh.is_watertight and mesh.is_winding_consistent:
-            return mesh
+    for _ in range(MAX_BRIDGE_ROUNDS):
+        for simplified in (solid.set_tolerance(OUTPUT_TOLERANCE), solid):
+            mesh = _float32_mesh(simplified)
+            if mesh.is_watertight and mesh.is_winding_consistent:
+                return mesh
+        bad = _non_manifold_edges(mesh)
+        if len(bad) == 0:
+            break
+        cube = np.array([[x, y, z] for x in (-BRIDGE, BRIDGE) for y in (-BRIDGE, BRIDGE) for z in (-BRIDGE, BRIDGE)])
+        solid = union_solids([solid] + [hull(minkowski_points(mesh.vertices[edge], cube)) for edge in bad])
     raise SolidError("the collision map does not stay closed at float32 precision")
+
+
+def _float32_mesh(solid: m3d.Manifold) -> trimesh.Trimesh:
+    vertices, faces = manifold_arrays(solid)
+    mesh = trimesh.Trimesh(vertices.astype(np.float32).astype(np.float64), faces, process=True)
+    faces = mesh.faces
+    collapsed = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
+    mesh.update_faces(~collapsed)
+    mesh.remove_unreferenced_vertices()
+    return mesh
+
+
+def _non_manifold_edges(mesh: trimesh.Trimesh) -> np.ndarray:
+    """(k, 2) vertex indices of the edges that do not have exactly two faces."""
+    edges, counts = np.unique(np.sort(mesh.edges, axis=1), axis=0, return_counts=True)
+    return edges[counts != 2]
 
 
 def _part_union(job):

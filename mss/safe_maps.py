@@ -9,7 +9,7 @@ What is guaranteed, within the workspace box grown by BOX_MARGIN (the maps end t
 position of the workspace box lies on a map's surface):
 - collision_map: the exact shadow-volume map of `mss.exact_map` (every D whose cables, platform
   or rod touch an obstacle; conservative by its stated polytope excess, a fraction of a
-  millimetre, `ExactCollisionMap.d_space_bound`);
+  millimetre, `ExactCollisionMap.over_reach`);
 - force_map: the cells `mss.certified_cells` keeps with `mss.safe_force.ForceCells`; a cell is
   dropped only where every D in it is proven force-feasible, so every force-infeasible D lies
   inside. The cells' voxel-boundary surface (`mss.voxel_mesh`) contains them all;
@@ -110,7 +110,7 @@ def safe_maps(scene, cell_diagonal: float = DEFAULT_CELL_DIAGONAL) -> SafeMaps:
     lengths = _map_cells(lattice, LengthCells(scene.mss).classify, length_probe)
     stats["lengths"] = lengths.stats
     lap("length_cells")
-    reach["collision_infeasible"] = max(collision.d_space_bound.values(), default=0.0)
+    reach["collision_infeasible"] = collision.over_reach
     nearer = lambda points: _nearer(points, force_probe(points), length_probe(points))  # noqa: E731
     other = _union(lattice, force, lengths, nearer) if lengths.kept.any() else force
     del lengths

@@ -9,7 +9,7 @@ import trimesh
 
 from mss.collision import collisions, collisions_reference
 from mss.convex_decomposition import convex_pieces
-from mss.exact_map import exact_collision_map
+from mss.exact_map import OUTPUT_GROWTH, exact_collision_map, output_mesh
 from mss.solids import GROWTH_TOLERANCE, hull, to_manifold
 from mss.grid import workspace_grid
 from mss.scene import Obstacle, Pose, Sphere
@@ -47,7 +47,8 @@ def test_map_is_a_closed_mesh_inside_the_workspace_box(exact):
     assert mesh.area_faces[on_face].sum() > 0.01
     assert max(exact.excess.values()) <= GROWTH_TOLERANCE
     assert exact.pieces["l_shape"] >= 2 and exact.pieces["per_triangle"] == 0
-    assert all(0 < bound < 1e-3 for bound in exact.d_space_bound.values())
+    assert all(0 < bound < 5e-3 for bound in exact.d_space_bound.values())  # (cable + obstacle excess) x lever
+    assert max(exact.d_space_bound.values()) < exact.over_reach < 5e-3
 
 
 def _far_from_surface_agree(exact, scene, points):
@@ -136,6 +137,18 @@ def test_no_obstacles_give_an_empty_map(mesh_path):
     result = exact_collision_map(exact_map_scene(mesh_path).model_copy(update={"obstacles": []}), workers=1)
     assert result.volume == 0.0 and len(result.mesh.faces) == 0
     assert not result.contains(np.array([[1.0, 1.0, 1.0]]))[0]
+
+
+def test_a_solid_touching_itself_along_an_edge_comes_out_closed():
+    """Two shadows meeting edge to edge: welded, the edge has four faces; the map is bridged there
+    (the seed-2 scene of test_safe_maps met this) and only grows, by at most OUTPUT_GROWTH."""
+    touching = manifold3d.Manifold.cube((1, 1, 1)) + manifold3d.Manifold.cube((1, 1, 1)).translate((1, 1, 0))
+    mesh = output_mesh(touching)
+    assert mesh.is_watertight and mesh.is_winding_consistent
+    assert 2.0 <= mesh.volume <= 2.0 + 8 * OUTPUT_GROWTH**2
+    points = np.random.default_rng(0).random((2000, 3)) * [2, 2, 1]
+    in_cubes = ((points[:, 0] < 1) & (points[:, 1] < 1)) | ((points[:, 0] > 1) & (points[:, 1] > 1))
+    assert mesh.contains(points)[in_cubes].all()
 
 
 def test_worker_processes_give_the_same_map(scene, exact):

@@ -76,7 +76,7 @@ def fast_sets(scene, points) -> dict:
     return {"collision_infeasible": ~result.collision_free, "force_infeasible": ~result.force_feasible, "infeasible": ~result.feasible}
 
 
-@pytest.fixture(scope="module", params=[3, 4])
+@pytest.fixture(scope="module", params=[2, 3, 4])
 def case(request, tmp_path_factory):
     scene = random_scene(tmp_path_factory.mktemp(f"safe{request.param}"), request.param)
     return scene, safe_maps(scene, CELL)
