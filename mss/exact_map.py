@@ -85,6 +85,7 @@ from .solids import (
     to_manifold,
     union_solids,
 )
+from .shadow_culling import occluded
 from .timing import Stopwatch
 
 FAR_MARGIN = 1.01  # the far copy of a shadow lies 1 % beyond the farthest box corner
@@ -227,15 +228,18 @@ def cable_union(task) -> tuple:
     """Union of the shadows cast from one pulley, clipped to the box: a worker's job.
 
     task: (pieces, pulley, reach, box_min, box_max); pieces are (vertices, normals, offsets,
-    facing) with facing None for a convex piece or (normal, point) of the triangle it grew from:
-    a triangle facing away from the pulley is skipped (its shadow lies in those of the faces
-    towards P). Returns (arrays or None, blocked, nearest clearance [m]).
+    facing, source) with facing None for a convex piece, "sphere" for a grown sphere (source: its
+    grown vertices) or (normal, point) of the triangle it grew from, and source the vertices
+    before growing: a triangle facing away from the pulley is
+    skipped (its shadow lies in those of the faces towards P), and so is a piece in the shadow of
+    a bigger one (`mss.shadow_culling`). Returns (arrays or None, blocked, nearest clearance [m]).
     """
     pieces, pulley, reach, box_min, box_max = task
     box = box_solid(box_min, box_max)
     shadows, nearest = [], math.inf
-    for vertices, normals, offsets, facing in pieces:
-        if facing is not None and float(np.dot(facing[0], pulley - facing[1])) < 0:
+    hidden = occluded([piece[4] for piece in pieces], np.array([piece[3] is None for piece in pieces]), pulley)
+    for (vertices, normals, offsets, facing, _), skip in zip(pieces, hidden):
+        if skip or (isinstance(facing, tuple) and float(np.dot(facing[0], pulley - facing[1])) < 0):
             continue
         points = shadow_points(vertices, normals, offsets, pulley, reach)
         if points is None:
@@ -311,7 +315,7 @@ def exact_collision_map(scene, tolerance: float = GROWTH_TOLERANCE, workers: int
             excess[f"obstacle:{o.name}"] = o.excess
         if o.sphere_radius is not None:
             ball, ball_excess = containing_ball(o.sphere_radius + mss.cable_radius, tolerance)
-            cable_pieces.append((*grown_hull(o.centre + ball), None))
+            cable_pieces.append((*grown_hull(o.centre + ball), "sphere", o.centre + ball))  # may be hidden, hides nothing
             ball, platform_ball_excess = containing_ball(o.sphere_radius + mss.platform_radius, tolerance)
             platform_points.append(o.centre + ball)
             excess[f"obstacle:{o.name}"] = max(ball_excess, platform_ball_excess)
@@ -321,13 +325,13 @@ def exact_collision_map(scene, tolerance: float = GROWTH_TOLERANCE, workers: int
                 excess[f"obstacle:{o.name}"] = max(excess[f"obstacle:{o.name}"], sphere_excess)
             continue
         for vertices in o.convex:
-            cable_pieces.append((*grown_hull(minkowski_points(vertices, cable_ball)), None))
+            cable_pieces.append((*grown_hull(minkowski_points(vertices, cable_ball)), None, vertices))
             platform_points.append(minkowski_points(vertices, platform_ball))
             if rod is not None:
                 platform_points.append(minkowski_points(vertices, rod))
         normals = np.cross(o.triangles[:, 1] - o.triangles[:, 0], o.triangles[:, 2] - o.triangles[:, 0])
         for triangle, normal in zip(o.triangles, normals):
-            cable_pieces.append((*grown_hull(minkowski_points(triangle, cable_ball)), (normal, triangle[0])))
+            cable_pieces.append((*grown_hull(minkowski_points(triangle, cable_ball)), (normal, triangle[0]), triangle))
             platform_points.append(minkowski_points(triangle, platform_ball))
             if rod is not None:
                 platform_points.append(minkowski_points(triangle, rod))

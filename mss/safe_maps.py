@@ -36,6 +36,7 @@ from .solids import to_manifold
 from .voxel_mesh import cells_mesh, fill_non_manifold
 
 BOX_MARGIN = 0.01  # [m] the maps cover the workspace box grown by this, so no workspace point lies on their surface
+COLLISION_TOLERANCE = 2e-3  # [m] the collision map's polytopes exceed balls and circles by at most this (coarser: faster unions)
 DEFAULT_CELL_DIAGONAL = 0.02  # [m] finest cell diagonal of the force and length maps (the lattice's is at most this)
 MAP_KEYS = {"collision_map": "collision_infeasible", "force_map": "force_infeasible", "infeasible_map": "infeasible"}
 
@@ -98,7 +99,7 @@ def safe_maps(scene, cell_diagonal: float = DEFAULT_CELL_DIAGONAL) -> SafeMaps:
     low, high = np.asarray(workspace.min, float) - BOX_MARGIN, np.asarray(workspace.max, float) + BOX_MARGIN
     grown = scene.model_copy(update={"workspace": workspace.model_copy(update={"min": tuple(low), "max": tuple(high)})})
     lattice = cell_lattice(low, high, cell_diagonal)
-    collision = exact_collision_map(grown)
+    collision = exact_collision_map(grown, COLLISION_TOLERANCE)
     lap("collision_map")
     stats, reach = {}, {}
     force_probe = lambda points: probe_witnesses(scene.mss, points)  # noqa: E731
