@@ -6,9 +6,10 @@ Each configuration is a fresh process (start-up included, as a user sees it) on 
 candidates (same method and seed): the evaluator alone (`objective.assess` on the candidates the
 loop evaluated, one `Evaluator`, nothing else), `mss-layout optimise` with one worker and the
 recording on, the local pool of two, and a Dask LocalCluster of two; then the recording's size per
-evaluated candidate. Ratios are between figures of this same run (the machine is shared); with
-`--repeats R` the configurations run R times in turn and each keeps its fastest, so that a spell of
-load from other jobs does not fall on one configuration only.
+evaluated candidate, over the whole file and beyond what a run writes before its first candidate
+(a fixed cost, whatever the number of candidates). Ratios are between figures of this same run
+(the machine is shared); with `--repeats R` the configurations run R times in turn and each keeps
+its fastest, so that a spell of load from other jobs does not fall on one configuration only.
 """
 
 import argparse
@@ -74,10 +75,25 @@ def main(argv=None) -> int:
         print(f"| {name} | {value:.1f} | {evaluated / value:.2f} |")
     loop, alone = seconds["loop, 1 worker"], seconds["evaluator alone"]
     dask, pool = seconds["Dask LocalCluster, 2 workers"], seconds["local pool, 2 workers"]
-    size = (first / "recording.rrd").stat().st_size / 1000 / evaluated
+    size, static = (first / "recording.rrd").stat().st_size / 1000, static_recording_bytes(args.experiment, folder, first.name) / 1000
     print(f"loop / evaluator alone: {loop / alone:.2f} (target <= 1.5); Dask / pool: {dask / pool:.2f} (target <= 1.2); "
-          f"recording {size:.1f} kB per candidate (target <= 40)")
+          f"recording {size / evaluated:.1f} kB per evaluated candidate, {(size - static) / evaluated:.1f} kB beyond the "
+          f"{static:.0f} kB a run writes before its first candidate (target <= 40)")
     return 0
+
+
+def static_recording_bytes(experiment_path: Path, folder: Path, name: str) -> int:
+    """Bytes of the recording a run writes before its first candidate (the lab, the obstacles, the
+    legend, the blueprint) named `name`: what a recording costs whatever the number of candidates."""
+    from .design_space import DesignSpace
+    from .experiment import load_experiment
+    from .recording import Recorder
+
+    experiment, scene = load_experiment(experiment_path)
+    path = folder / "static.rrd"
+    with Recorder(path, scene, DesignSpace.from_experiment(experiment, scene), experiment, name=name):
+        pass
+    return path.stat().st_size
 
 
 if __name__ == "__main__":
