@@ -140,6 +140,7 @@ class Recorder:
         self.rec.send_recording_name(name or scene.name)
         self.front = FrontLog(self.rec, TIMELINE, name or scene.name) if with_front else None
         self._log_static()
+        self.rec.flush()  # static rows in chunks of their own: the batcher orders an entity's static and temporal chunks at random
 
     # --- the parts logged once ---------------------------------------------------------------
 
