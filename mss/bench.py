@@ -16,6 +16,9 @@ In one run, on this machine, with wall-clock times:
    verdict flips is within about 1 mm of a contact boundary; the distance to the nearest grid
    point of the other class; the tension margin there). With --quick the reference runs on 2,000
    random grid points and its full cost is extrapolated (the output says so).
+   The same safe maps on the scene's MSS and workspace with tilted non-convex meshes (a torus, a
+   U-channel and a drilled bracket in millimetres, `mss.bench_scenes`), their share of that
+   scene's reference (extrapolated from 2,000 points) against the lab's share.
 2. Search reuse: `Evaluator` while only `mockup_satellite` (or the first mesh obstacle) moves, in
    candidates per second, against a fresh `evaluate` per candidate.
 3. Scaling: the fast path on grids of 10^3 .. 10^6 points (the scene's spacing scaled) and with
@@ -128,6 +131,27 @@ def safe_map_time(scene, reference_seconds: float, out) -> dict:
     out("  safe maps: triangles " + ", ".join(f"{k} {v:,}" for k, v in triangles.items()))
     return {"seconds": seconds, "share_of_reference": share, "timings_s": dict(safe.timings),
             "over_reach_m": dict(safe.over_reach), "volume_m3": safe.volumes, "triangles": triangles}
+
+
+def tilted_meshes(base: Path, lab_share: float, out) -> dict:
+    """The safe maps' share of the reference on `base`'s MSS and workspace with tilted non-convex
+    meshes (`mss.bench_scenes`), against the lab's share measured in this run (target <= 2x)."""
+    from mss.bench_scenes import tilted_mesh_scene
+    from mss.evaluate import check_points, evaluate
+    from mss.scene import load_scene
+
+    with tempfile.TemporaryDirectory() as folder:
+        scene = load_scene(tilted_mesh_scene(base, Path(folder)))
+        points = evaluate(scene).points
+        subset = np.random.default_rng(0).choice(len(points), size=min(QUICK_POINTS, len(points)), replace=False)
+        _, seconds, _ = timed(lambda: check_points(scene, points[subset], "reference"))
+        reference_seconds = seconds * len(points) / len(subset)
+        out(f"scene {scene.name} ({', '.join(o.name for o in scene.obstacles)}; {_triangles(scene):,} mesh triangles, tilted): "
+            f"reference {reference_seconds:.2f} s EXTRAPOLATED from {len(subset):,} random grid points")
+        safe = safe_map_time(scene, reference_seconds, out)
+    ratio = safe["share_of_reference"] / lab_share
+    out(f"  tilted meshes: the safe maps' share of the reference is {ratio:.2f}x the lab's (target <= 2x)")
+    return {**safe, "reference_s": reference_seconds, "ratio_to_lab_share": ratio}
 
 
 def _triangles(scene) -> int:
@@ -351,6 +375,7 @@ def run(scene_path: Path = DEFAULT_SCENE, quick: bool = False, with_scaling: boo
         max_points: int | None = None) -> dict:
     scene_path = Path(scene_path).resolve()
     report = {"paper_grid": paper_grid(scene_path, quick, repeats, out)}
+    report["tilted_meshes"] = tilted_meshes(scene_path, report["paper_grid"]["safe_maps"]["share_of_reference"], out)
     report["search"] = search_reuse(scene_path, out)
     if with_scaling:
         report["scaling"] = scaling(scene_path, out, quick, max_points)

@@ -24,7 +24,9 @@ convex polytope Q containing the ball, C + Q = hull(vertices of C + vertices of 
 a convex K from P (P outside K) is convex too, and hull(K, P + T (K - P)) is exactly its part
 {P + t (x - P) : x in K, 1 <= t <= T}, which holds every shadow point within R of P once
 T >= R / dist(P, K): so every piece gives one convex hull per cable, clipped to the box. The union of all of them (manifold3d, a balanced tree in space-filling-curve
-order) is the map, and its volume is the mesh's exact volume. A piece that the plane cutting
+order) is the map, and its volume is the mesh's exact volume. A piece that lies in the shadow of a
+bigger piece from a pulley adds nothing to that cable's union and is left out
+(`mss.shadow_culling`; on the bundled lab a quarter of the CPU time). A piece that the plane cutting
 cannot make convex is handled per triangle instead: for a closed mesh X and P outside,
 shadow(X + Q) is the union of the shadows of tri + Q over the triangles that face P (or are edge
 on), and X + Q = X plus the union of tri + Q over all triangles; both exact.
