@@ -95,7 +95,7 @@ PARALLEL_FROM = 200  # grown pieces from which the per-cable unions run in worke
 OUTPUT_TOLERANCE = 1e-6  # [m] manifold3d simplification of the final mesh (merges coplanar faces)
 BRIDGE = 5e-5  # [m] half-size of the boxes that join a solid touching itself along an edge
 OUTPUT_GROWTH = OUTPUT_TOLERANCE + BRIDGE * math.sqrt(3)  # [m] how far `output_mesh` may reach beyond its solid
-MAX_BRIDGE_ROUNDS = 4
+MAX_BRIDGE_ROUNDS = 8
 
 
 @dataclass(frozen=True)
@@ -386,8 +386,9 @@ def output_mesh(solid: m3d.Manifold) -> trimesh.Trimesh:
     it also merges coplanar faces, about 5x fewer triangles), round the vertices to float32,
     weld equal ones and drop the faces that collapse. The volume changes by ~1e-8 relative.
     Where the solid touches itself along an edge (two shadows meeting edge to edge: four faces
-    on one edge once the duplicated vertices are welded), a small box (BRIDGE half-size) is added
-    around each such edge and the rest repeated; the map only grows, by at most OUTPUT_GROWTH.
+    on one edge once the duplicated vertices are welded) or rounding flips a sliver, a small box
+    (BRIDGE half-size) is added around each such edge and the rest repeated; the map only grows,
+    by at most OUTPUT_GROWTH.
     """
     if solid.is_empty():
         return trimesh.Trimesh()
@@ -415,9 +416,13 @@ def _float32_mesh(solid: m3d.Manifold) -> trimesh.Trimesh:
 
 
 def _non_manifold_edges(mesh: trimesh.Trimesh) -> np.ndarray:
-    """(k, 2) vertex indices of the edges that do not have exactly two faces."""
-    edges, counts = np.unique(np.sort(mesh.edges, axis=1), axis=0, return_counts=True)
-    return edges[counts != 2]
+    """(k, 2) vertex indices of the edges that do not have exactly two faces running along them in
+    opposite directions (what an STL reader would see as open, non-manifold or flipped)."""
+    directed = mesh.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    direction = np.where(directed[:, 0] < directed[:, 1], 1, -1)
+    edges, inverse, counts = np.unique(np.sort(directed, axis=1), axis=0, return_inverse=True, return_counts=True)
+    balance = np.bincount(inverse.ravel(), weights=direction, minlength=len(edges))
+    return edges[(counts != 2) | (balance != 0)]
 
 
 def _part_union(job):
