@@ -108,7 +108,7 @@ def safe_maps(scene, cell_diagonal: float = DEFAULT_CELL_DIAGONAL) -> SafeMaps:
     stats["force"] = force.stats
     reach["force_infeasible"] = over_reach(lattice, force.open_cells, force.witness, force_probe) if force.kept.any() else 0.0
     lap("force_cells")
-    lengths = _map_cells(lattice, LengthCells(scene.mss).classify, length_probe)
+    lengths = _map_cells(lattice, LengthCells(scene.mss).classify, length_probe, fill=False)  # meshed only in the union
     stats["lengths"] = lengths.stats
     lap("length_cells")
     reach["collision_infeasible"] = collision.over_reach
@@ -129,10 +129,12 @@ def safe_maps(scene, cell_diagonal: float = DEFAULT_CELL_DIAGONAL) -> SafeMaps:
     return SafeMaps(lattice, meshes, reach, scene.mss.coupling_offset, timings, stats)
 
 
-def _map_cells(lattice: CellLattice, classify, probe) -> Subdivision:
+def _map_cells(lattice: CellLattice, classify, probe, fill: bool = True) -> Subdivision:
     """The certified cells of one map: subdivided, loose cells looked at again (so that every kept
-    cell has a witness within about a cell diagonal), then filled to a manifold."""
+    cell has a witness within about a cell diagonal), then (with `fill`) filled to a manifold."""
     cells = drop_loose_cells(lattice, certified_cells(lattice, classify), classify, lattice.finest_diagonal, probe)
+    if not fill:
+        return cells
     added = fill_non_manifold(cells.kept, lambda added: witness_bounds(lattice, added, cells.witness, probe))
     return cells._replace(open_cells=np.concatenate([cells.open_cells, added]))
 
