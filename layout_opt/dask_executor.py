@@ -1,30 +1,26 @@
 """Candidates evaluated on a Dask cluster (`--executor dask --scheduler ADDRESS|local`).
 
-The design space, the experiment and the bytes of every mesh the scene uses reach each worker
-once, in a worker plugin (a worker that joins later, or restarts, gets them too; the meshes are
-written once per worker, named by their content hash), and the plugin keeps the worker's
-`Evaluator` across tasks. A task is a batch of (id, design vector) pairs: a generation is cut
-into at least one and at most `TASKS_PER_THREAD` batches per worker thread (`batches`), so every
-worker stays busy while a slow candidate runs and a large generation costs a few round trips,
-not one per candidate.
-Dask reschedules the tasks of a worker that dies on another one, and `retries` re-runs a task
-that raised. Results come back as their batches complete; the run loop journals each once, by
-id, so where, in which batch or in which order a candidate ran changes nothing.
+The design space, the experiment and every mesh the scene uses (loaded: `RunContextPlugin`)
+reach each worker once, in a worker plugin (a worker that joins later, or restarts, gets them
+too), and the plugin keeps the worker's `Evaluator` across tasks. A task is a batch of (id,
+design vector) pairs: a generation is cut into at least one and at most `TASKS_PER_THREAD`
+batches per worker thread (`batches`), so every worker stays busy while a slow candidate runs
+and a large generation costs a few round trips, not one per candidate. Dask reschedules the
+tasks of a worker that dies on another one, and `retries` re-runs a task that raised. Results
+come back as their batches complete; the run loop journals each once, by id, so where, in which
+batch or in which order a candidate ran changes nothing.
 
 The workers of a `LocalCluster` are forked from this process on Linux: they start with the
 evaluator stack already imported (spawned ones import it again, seconds each on a small machine);
 see `LOCAL_CLUSTER_CONFIG`.
 """
 
-import dataclasses
-import hashlib
 import logging
 import math
 import sys
 import uuid
 from concurrent.futures import CancelledError
 from contextlib import ExitStack, suppress
-from pathlib import Path
 
 import dask
 from distributed import Client, LocalCluster, WorkerPlugin, as_completed, get_worker
@@ -52,25 +48,22 @@ LOCAL_CLUSTER_CONFIG = {
 
 
 class RunContextPlugin(WorkerPlugin):
-    """Gives each worker the run's design space and experiment, with the meshes as local files."""
+    """Gives each worker the run's design space and experiment, and keeps its `Evaluator`.
+
+    The scene travels with its meshes loaded: each mesh obstacle carries its body (the mesh read
+    and validated, shared by the obstacles of one file and by every layout made from them), so a
+    worker needs no mesh files and builds each mesh's structures once (they do not pickle and are
+    rebuilt there, `mss.meshes.MeshStructures`)."""
 
     def __init__(self, space, experiment):
+        for obstacle in space.scene.obstacles:
+            if obstacle.mesh is not None:
+                obstacle.mesh_body  # noqa: B018 - loaded here (once per file) if it is not yet, so that it travels
         self.space, self.experiment = space, experiment
-        self.meshes = {str(o.mesh): Path(o.mesh).read_bytes() for o in space.scene.obstacles if o.mesh is not None}
         self.context = None
 
     def setup(self, worker):
-        folder = Path(worker.local_directory) / "mss-layout-meshes"
-        folder.mkdir(parents=True, exist_ok=True)
-        local = {}
-        for original, content in self.meshes.items():
-            path = folder / (hashlib.sha256(content).hexdigest()[:16] + Path(original).suffix)
-            if not path.exists():
-                path.write_bytes(content)
-            local[original] = path
-        obstacles = [o.model_copy(update={"mesh": local[str(o.mesh)]}) if o.mesh is not None else o for o in self.space.scene.obstacles]
-        scene = self.space.scene.model_copy(update={"obstacles": obstacles})
-        self.context = (dataclasses.replace(self.space, scene=scene), self.experiment, Evaluator())
+        self.context = (self.space, self.experiment, Evaluator())
 
 
 def _assess_on_worker(batch):

@@ -6,7 +6,8 @@ import signal
 from hypothesis import given
 from hypothesis import strategies as st
 
-from layout_opt.dask_executor import TASKS_PER_THREAD, DaskExecutor, batches
+from layout_opt.dask_executor import TASKS_PER_THREAD, DaskExecutor, RunContextPlugin, batches
+from layout_opt.design_space import DesignSpace
 from layout_opt.experiment import load_experiment
 from layout_opt.run import RunSettings, best_candidate, run_to_end
 from tests.layout_opt.conftest import outcome
@@ -31,6 +32,21 @@ def test_batches_keep_every_candidate_once_in_order_and_every_thread_busy(count,
     assert min(count, slots) <= len(cut) <= TASKS_PER_THREAD * slots  # a batch for every thread, a few round trips
     if count <= TASKS_PER_THREAD * slots:
         assert all(len(b) == 1 for b in cut)
+
+
+def test_a_worker_reads_no_mesh_file_and_shares_each_mesh_body_across_its_candidates(tmp_path, experiment_file):
+    """The plugin as a worker receives it (pickled): its layouts keep the body that travelled, so
+    the mesh's structures are built once per worker, not once per candidate."""
+    import pickle
+    import shutil
+
+    experiment, scene = load_experiment(experiment_file)
+    plugin = pickle.loads(pickle.dumps(RunContextPlugin(DesignSpace.from_experiment(experiment, scene), experiment)))
+    shutil.rmtree(tmp_path / "meshes")  # a worker elsewhere has no copy of the files
+    plugin.setup(worker=None)
+    space = plugin.context[0]
+    bodies = [space.layout(values).obstacle("block").mesh_body for values in ([1.5, 2.0], [4.0, 3.5])]
+    assert bodies[0] is bodies[1] is space.scene.obstacle("block").mesh_body
 
 
 class KillingExecutor(DaskExecutor):
