@@ -16,20 +16,11 @@ import uuid
 
 import sqlalchemy
 
+from mss import process_alive
+
 STALE_AFTER_S = 120.0
 HEARTBEAT_S = 15.0
 TABLE = "mss_layout_claims"
-
-
-def process_alive(pid: int) -> bool:
-    """Whether process `pid` of this host exists (another user's counts as alive)."""
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 class Claims:

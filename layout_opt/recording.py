@@ -51,9 +51,8 @@ import numpy as np
 import rerun as rr
 import trimesh
 
-from mss import Evaluator, FeasibilityMaps, Scene, check_points, reported
+from mss import Evaluator, FeasibilityMaps, Scene, check_points, partial_path, remove_dead_partials, reported
 
-from .claims import process_alive
 from .colours import (
     CABLE_COLOURS,
     FEASIBLE_COLOUR,
@@ -122,8 +121,8 @@ class Recorder:
         self.scene, self.space, self.experiment = scene, space, experiment
         self.evaluator = Evaluator()
         self.movable = list(space.movable_obstacles) if space is not None else []
-        self._partial = self.path.with_name(f".{self.path.name}.partial-{os.getpid()}")
-        _remove_dead_partials(self.path)
+        self._partial = partial_path(self.path)
+        remove_dead_partials(self.path)
         self._waiting: dict[int, Candidate] = {}  # finished, not yet recorded (a lower id is still to come)
         self._next_id = 0  # the id recorded next, in id order
         self._best: float | None = None
@@ -397,17 +396,6 @@ class Recorder:
     def __exit__(self, *exc):
         self.close()
         return False
-
-
-def _remove_dead_partials(path: Path) -> None:
-    """Remove the partial files of `path` left by recorders that were killed (their process is gone)."""
-    for partial in path.parent.glob(f".{path.name}.partial-*"):
-        try:
-            pid = int(partial.name.rsplit("-", 1)[1])
-        except ValueError:
-            continue  # not one of ours
-        if not process_alive(pid):
-            partial.unlink(missing_ok=True)
 
 
 def record_scene(path, scene: Scene, maps: FeasibilityMaps | None = None) -> dict:

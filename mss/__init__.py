@@ -22,7 +22,7 @@ _HOME = {  # module -> the names it exports under their own name
     "errors": ("InputFileError", "MssError", "SceneError"),
     "evaluate": ("Evaluator", "FeasibilityMaps", "check_points"),
     "exact_map": ("exact_collision_map",),
-    "files": ("check_creatable", "staged_folder", "write_atomic", "write_text_atomic"),
+    "files": ("check_creatable", "partial_path", "process_alive", "remove_dead_partials", "staged_folder", "write_atomic", "write_text_atomic"),
     "geometry": ("transform_points",),
     "grid": ("DEFAULT_MAX_POINTS", "WorkspaceGrid", "check_grid_size"),
     "kinematics": ("ON_PULLEY_TOLERANCE", "cables", "platform_from_coupling"),

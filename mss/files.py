@@ -1,10 +1,46 @@
-"""Atomic file output: a reader, or a run killed mid-write, never sees half a file or half a folder."""
+"""Atomic file output: a reader, or a run killed mid-write, never sees half a file or half a folder.
+
+A folder (or recording) is built beside its target as `.NAME.partial-PID`; a process killed with
+SIGKILL cannot remove its own, so the next writer to that target removes those whose process is
+gone (`remove_dead_partials`).
+"""
 
 import errno
 import os
 import shutil
 from contextlib import contextmanager
 from pathlib import Path
+
+
+def process_alive(pid: int) -> bool:
+    """Whether process `pid` of this host exists (another user's counts as alive)."""
+    try:
+        os.kill(pid, 0)
+    except (ProcessLookupError, OverflowError):  # no such process; a number no process can have
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def partial_path(target) -> Path:
+    """Where this process builds `target` before renaming it into place."""
+    target = Path(target)
+    return target.with_name(f".{target.name}.partial-{os.getpid()}")
+
+
+def remove_dead_partials(target) -> None:
+    """Remove the partial files and folders of `target` left by writers that were killed."""
+    target = Path(target)
+    prefix = f".{target.name}.partial-"
+    for partial in target.parent.iterdir():
+        pid = partial.name[len(prefix):]
+        if not partial.name.startswith(prefix) or not pid.isdigit() or process_alive(int(pid)):
+            continue  # not one of ours, or its writer is still at work
+        if partial.is_dir() and not partial.is_symlink():
+            shutil.rmtree(partial, ignore_errors=True)
+        else:
+            partial.unlink(missing_ok=True)
 
 
 def write_atomic(path, content: bytes) -> None:
@@ -43,15 +79,17 @@ def staged_folder(target, last: tuple[str, ...] = ()):
     step); into an existing one each file is renamed over its namesake (files of `last` after
     the others), and files already there that the build did not make are left alone. On any
     failure (a full disk, Ctrl-C) the temporary folder is removed, and `target` and its missing
-    parents are as they were.
+    parents are as they were; the temporary folders of killed writers to `target` are removed.
     """
     target = Path(target)
     missing = target.parent
     while not missing.parent.exists() and missing != missing.parent:
         missing = missing.parent
     created = None if missing.exists() else missing
-    staging = target.with_name(f".{target.name}.partial-{os.getpid()}")
+    staging = partial_path(target)
     try:
+        if target.parent.is_dir():
+            remove_dead_partials(target)
         shutil.rmtree(staging, ignore_errors=True)
         staging.mkdir(parents=True)
         yield staging

@@ -4,6 +4,11 @@ bad RUN_DIR and candidate ids refused before anything is written."""
 import copy
 import json
 import math
+import os
+import signal
+import subprocess
+import sys
+import time
 
 import pytest
 import trimesh
@@ -132,6 +137,21 @@ def test_second_export_replaces_the_bundle_cleanly(run_dir, candidates, tmp_path
     assert main(["export", str(run_dir), "--out", str(out), "--maps", "grid"]) == 0
     again = {p.name: p.read_bytes() for p in out.iterdir() if p.suffix in (".yaml", ".md", ".json", ".stl")}
     assert again == first
+
+
+def test_an_export_killed_mid_build_leaves_a_partial_folder_that_the_next_export_removes(run_dir, tmp_path):
+    out = tmp_path / "bundle"
+    command = [sys.executable, "-m", "layout_opt.cli", "export", str(run_dir), "--out", str(out), "--maps", "grid"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=os.environ | {"PYTHONPATH": os.getcwd()})
+    partial = tmp_path / f".bundle.partial-{process.pid}"
+    while process.poll() is None and not partial.is_dir():
+        time.sleep(0.005)
+    process.send_signal(signal.SIGKILL)
+    assert process.wait(timeout=60) == -signal.SIGKILL, "the export finished before it was killed"
+    assert partial.is_dir() and not out.exists()
+    assert main(["export", str(run_dir), "--out", str(out), "--maps", "grid"]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bundle"]
+    assert (out / MANIFEST).is_file()
 
 
 @pytest.mark.parametrize("setup, expected", [
