@@ -19,7 +19,6 @@ import warnings
 LOG_WIDTH = 1000  # characters: the console's width when it writes to a file or a pipe
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
-SERVES_UNTIL_CTRL_C = ("edit",)  # Ctrl-C is how a server command is stopped: it exits 0
 DESCRIPTION = __doc__.splitlines()[0]
 
 
@@ -67,8 +66,8 @@ def _noticed_interrupts():
 
 def main(argv=None) -> int:
     with _noticed_interrupts() as noticed:
-        status, command, as_json, result = _main(argv)
-    if noticed and status != EXIT_INTERRUPTED and command not in SERVES_UNTIL_CTRL_C:  # a library swallowed it
+        status, command, as_json, result, handles_ctrl_c = _main(argv)
+    if noticed and status != EXIT_INTERRUPTED and not handles_ctrl_c:  # a library swallowed it
         status, result = _interrupted(command)
     if as_json:
         print(json.dumps({"command": command, "exit_status": status, **result}), flush=True)
@@ -76,7 +75,8 @@ def main(argv=None) -> int:
 
 
 def _main(argv) -> tuple:
-    command, as_json = None, False
+    """(exit status, command, --json, result, whether the command handles Ctrl-C itself)."""
+    command, as_json, handles_ctrl_c = None, False, False
     try:
         from rich.console import Console
 
@@ -87,6 +87,7 @@ def _main(argv) -> tuple:
         args = build_parser().parse_args(argv)
         command = args.command
         as_json = getattr(args, "json", False) is True
+        handles_ctrl_c = getattr(args, "handles_ctrl_c", False)  # e.g. a server, which Ctrl-C stops cleanly
         console = Console(stderr=as_json, soft_wrap=True)
         if not console.is_terminal:
             console.width = LOG_WIDTH  # rich would fit tables and titles to 80 columns, breaking lines mid-sentence
@@ -101,7 +102,7 @@ def _main(argv) -> tuple:
         status, result = outcome if isinstance(outcome, tuple) else (outcome, {})
     except KeyboardInterrupt:
         status, result = _interrupted(command)
-    return status, command, as_json, result
+    return status, command, as_json, result, handles_ctrl_c
 
 
 def _interrupted(command: str | None) -> tuple[int, dict]:

@@ -14,7 +14,7 @@ def register(sub):
     p.add_argument("--candidate", type=int, metavar="ID", help="with RUN_DIR: the candidate to open (default: the best)")
     p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1; 0.0.0.0 for every interface)")
     p.add_argument("--port", type=int, default=8080, help="port (default 8080; the next free one if taken)")
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, handles_ctrl_c=True)  # Ctrl-C is how the server is stopped: exit 0
 
 
 def run(args, console: Console) -> int:
