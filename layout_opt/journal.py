@@ -102,6 +102,18 @@ def _refuse_foreign_database(engine, storage_url: str) -> None:
         raise RunDirError(f"{storage_url}: a database of another program (tables: {shown}), not an mss-layout journal; use a new RUN_DIR or --storage")
 
 
+def _refuse_damaged_database(engine, where: str) -> None:
+    """SQLite reads only the pages a query needs, so a damaged page can go unnoticed until a write
+    lands on it: check every page first (`PRAGMA quick_check`, a fraction of a second for a run)."""
+    if engine.dialect.name != "sqlite":
+        return
+    with engine.connect() as db:
+        verdict = [row[0] for row in db.exec_driver_sql("PRAGMA quick_check").fetchall()]
+    if verdict != ["ok"]:
+        first = " ".join(verdict[0].split())[:160] if verdict else "no answer"
+        raise RunDirError(f"{where}: the journal is damaged ({first}); restore it from a copy, or start a new RUN_DIR")
+
+
 def read_only_url(storage_url: str) -> str:
     """`storage_url` opened read-only where the database allows it (SQLite: mode=ro), so that a
     reader (export) works in a read-only RUN_DIR and can never change the journal."""
@@ -116,8 +128,15 @@ def stored_meta(storage_url: str, where: str) -> dict:
     `RunDirError` naming `where` if it is not an mss-layout journal."""
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:
+        probe = sqlalchemy.create_engine(storage_url)
+        try:
+            _refuse_damaged_database(probe, where)
+        finally:
+            probe.dispose()
         study = optuna.load_study(study_name=STUDY_NAME, storage=storage_url)
         meta = study.user_attrs.get("meta")
+    except RunDirError:
+        raise
     except Exception as error:  # sqlite / sqlalchemy / optuna errors: all mean "not a readable journal"
         raise RunDirError(f"{where}: not a readable run journal ({database_problem(error)})") from None
     if not isinstance(meta, dict):
@@ -156,6 +175,7 @@ class Journal:
         probe = sqlalchemy.create_engine(storage_url, **engine)
         try:
             _refuse_foreign_database(probe, storage_url)
+            _refuse_damaged_database(probe, storage_url)
         finally:
             probe.dispose()
         self.storage = optuna.storages.RDBStorage(storage_url, engine_kwargs=engine)

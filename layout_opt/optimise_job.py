@@ -68,6 +68,7 @@ def resumed_settings(run_dir: Path, info: dict, file_settings: RunSettings, over
     larger --budget (an extension, announced; not for an optimiser that plans by the budget)."""
     from .optimisers import optimiser_class
 
+    files.check_writable(run_dir)
     stored = RunSettings(**info["settings"])
     settings = stored
     for key, value in overrides.items():
@@ -76,8 +77,7 @@ def resumed_settings(run_dir: Path, info: dict, file_settings: RunSettings, over
         if value == old or key not in RESUMABLE:
             settings = dataclasses.replace(settings, **{key: value})
         elif key == "budget" and value > old and not plans_by_budget:
-            console.print(f"extending the run in {run_dir}: budget {old} -> {value}")
-            settings = dataclasses.replace(settings, budget=value)
+            settings = dataclasses.replace(settings, budget=value)  # announced once the journal opened
         else:
             raise RunSettingsError(
                 f"--{key} {value}: the run in {run_dir} was made with {key} {old} ({files.RUN_INFO}); "
@@ -160,6 +160,8 @@ def _optimise(experiment_path, run_dir, overrides, resume, console, record, max_
             executor = make_executor(run.space, experiment, settings.workers, settings.executor, settings.scheduler)
             if info is None or settings != RunSettings(**info["settings"]):
                 files.write_info(run_dir, experiment_path, experiment, settings, storage)
+            if info is not None and settings.budget > info["settings"]["budget"]:
+                console.print(f"extending the run in {run_dir}: budget {info['settings']['budget']} -> {settings.budget}")
         recorder = Recorder(files.recording_path(run_dir), scene, run.space, experiment, name=run_dir.name) if record else None
         try:
             candidates = _search(run, executor, recorder, console)

@@ -75,6 +75,18 @@ def prepare(run_dir: Path, resume: bool):
     return _lock(run_dir)
 
 
+def check_writable(run_dir: Path) -> None:
+    """Refuse to resume in a RUN_DIR whose folder or journal cannot be written (a read-only copy
+    or mount): one line saying so, before anything is announced or opened."""
+    for path in (run_dir, run_dir / STUDY_FILE):
+        if path.exists() and not os.access(path, os.W_OK):
+            what = "the folder" if path == run_dir else f"its journal {STUDY_FILE}"
+            raise RunDirError(
+                f"--out: '{run_dir}' is read-only ({what} cannot be written), so the run cannot be resumed there; "
+                "copy the folder to a writable place and resume the copy (export and edit read it as it is)"
+            )
+
+
 def _lock(run_dir: Path):
     """An exclusive lock on RUN_DIR/run.lock, held while the returned file is open (a killed
     process releases it with its file descriptors)."""

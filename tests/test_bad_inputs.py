@@ -4,6 +4,8 @@ Scene-key refusals are in tests/mss/test_scene.py and tests/layout_opt/test_eval
 experiment refusals in tests/layout_opt/test_experiment.py; here the rest of the catalogue.
 """
 
+import os
+import shutil
 import sqlite3
 from pathlib import Path
 
@@ -14,7 +16,9 @@ import yaml
 from layout_opt.cli import main
 from mss.scene import load_scene
 from tests.helpers import folder_digest, scene_dict, write_scene
-from tests.layout_opt.conftest import write_experiment
+from tests.layout_opt.conftest import SMALL_EXPERIMENT, write_experiment
+
+PAGE_SIZE = 4096  # bytes: SQLite's default page size, that of the journals here
 
 
 def _evaluate(tmp_path, scene, capsys, *extra):
@@ -338,3 +342,46 @@ def test_a_mesh_is_read_once_per_loaded_scene_whoever_asks(tmp_path, monkeypatch
     assert len(reads) == 1
     load_experiment(experiment)
     assert len(reads) == 2
+
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory) -> Path:
+    """A small finished run (4 candidates), to be copied by each test that damages it."""
+    folder = tmp_path_factory.mktemp("finished")
+    experiment = write_experiment(folder, SMALL_EXPERIMENT | {"optimiser": SMALL_EXPERIMENT["optimiser"] | {"budget": 4}})
+    assert main(["optimise", str(experiment), "--out", str(folder / "run"), "--no-record"]) == 0
+    return folder / "run"
+
+
+@pytest.mark.parametrize("page", [3, 10, 25])
+def test_a_journal_with_one_damaged_page_is_refused_by_export_and_resume(finished_run, tmp_path, capsys, page):
+    run_dir = tmp_path / "run"
+    shutil.copytree(finished_run, run_dir)
+    journal = bytearray((run_dir / "study.db").read_bytes())
+    assert len(journal) > (page + 1) * PAGE_SIZE
+    journal[page * PAGE_SIZE:(page + 1) * PAGE_SIZE] = b"\xa5" * PAGE_SIZE
+    (run_dir / "study.db").write_bytes(bytes(journal))
+    experiment = finished_run.parent / "experiment.yaml"
+    _refused(["export", run_dir, "--out", tmp_path / "bundle"], capsys, ("study.db", "journal"), run_dir, out=tmp_path / "bundle")
+    _refused(["optimise", experiment, "--out", run_dir, "--resume", "--budget", "6"], capsys, ("study.db", "journal"), run_dir)
+
+
+def test_a_read_only_run_dir_is_exported_and_refused_for_resume(finished_run, tmp_path, capsys, monkeypatch):
+    run_dir = tmp_path / "run"
+    shutil.copytree(finished_run, run_dir)
+    paths = [run_dir, *run_dir.rglob("*")]
+    for path in paths:
+        path.chmod(path.stat().st_mode & ~0o222)
+    if os.geteuid() == 0:  # root writes anyway: make the check see what a read-only mount shows
+        monkeypatch.setattr(os, "access", lambda path, mode: not (mode & os.W_OK and Path(path).is_relative_to(run_dir)))
+    try:
+        before = folder_digest(run_dir)
+        assert main(["export", str(run_dir), "--out", str(tmp_path / "bundle"), "--maps", "grid"]) == 0
+        assert folder_digest(run_dir) == before and (tmp_path / "bundle" / "summary.json").is_file()
+        capsys.readouterr()
+        experiment = finished_run.parent / "experiment.yaml"
+        err = _refused(["optimise", experiment, "--out", run_dir, "--resume", "--budget", "6"], capsys, ("is read-only", "copy the folder"), run_dir)
+        assert "extending" not in err
+    finally:
+        for path in paths:
+            path.chmod(path.stat().st_mode | 0o200)
