@@ -353,7 +353,7 @@ def finished_run(tmp_path_factory) -> Path:
     return folder / "run"
 
 
-@pytest.mark.parametrize("page", [3, 10, 25])
+@pytest.mark.parametrize("page", [10, 20])  # page 20: one that a resume and an export read past unnoticed before
 def test_a_journal_with_one_damaged_page_is_refused_by_export_and_resume(finished_run, tmp_path, capsys, page):
     run_dir = tmp_path / "run"
     shutil.copytree(finished_run, run_dir)

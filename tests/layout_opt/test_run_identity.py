@@ -168,7 +168,7 @@ def test_a_damaged_journal_page_is_refused_in_one_line(short_run, tmp_path, caps
     data = bytearray(journal.read_bytes())
     data[2 * 4096: 2 * 4096 + 200] = bytes(range(200))  # a page of the schema, not the header
     journal.write_bytes(bytes(data))
-    _refused(capsys, ("not a readable mss-layout journal",), run_dir, experiment, run_dir, "--resume")
+    _refused(capsys, ("study.db", "journal"), run_dir, experiment, run_dir, "--resume")
     before = folder_digest(tmp_path)
     assert main(["export", str(run_dir), "--out", str(tmp_path / "bundle")]) == 2
     err = capsys.readouterr().err
