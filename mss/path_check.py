@@ -49,6 +49,7 @@ from .tension import tension_margin
 TENSION_START_STEP = 0.02  # [m] first sampling of a move for the tension certificate
 TENSION_RESOLUTION = 1e-6  # [m] a gap this short that the certificate cannot close counts as infeasible
 DEGENERATE_THICKNESS = 1e-9  # [m] a swept triangle thinner than this is tested as segments
+PROGRESS_MOVES = 100  # moves between two progress reports
 
 
 class MoveProblem(NamedTuple):
@@ -76,8 +77,11 @@ class PathCheck(NamedTuple):
 # --- the check ---------------------------------------------------------------------------------
 
 
-def check_path(scene, points) -> PathCheck:
-    """Continuous feasibility of the straight moves through D positions `points` (N, 3) [m]."""
+def check_path(scene, points, progress=None) -> PathCheck:
+    """Continuous feasibility of the straight moves through D positions `points` (N, 3) [m].
+
+    `progress(done, total)`, if given, is called every PROGRESS_MOVES moves and at the end.
+    """
     points = np.asarray(points, dtype=float)
     if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2:
         raise ValueError(f"a path is an (N, 3) array with N >= 2, got shape {points.shape}")
@@ -86,11 +90,16 @@ def check_path(scene, points) -> PathCheck:
     obstacles = [(obstacle, fcl_obstacle(obstacle)) for obstacle in scene.obstacles]
     inside = {obstacle.name: inside_surface(obstacle, points) for obstacle, _ in obstacles}
     length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
-    for k in range(len(points) - 1):
+    moves = len(points) - 1
+    for k in range(moves):
+        if progress is not None and k % PROGRESS_MOVES == 0:
+            progress(k, moves)
         problems = move_problems(scene, obstacles, points[k], points[k + 1], k, inside)
         if problems:
-            return PathCheck(False, len(points) - 1, length, tuple(problems))
-    return PathCheck(True, len(points) - 1, length, ())
+            return PathCheck(False, moves, length, tuple(problems))
+    if progress is not None:
+        progress(moves, moves)
+    return PathCheck(True, moves, length, ())
 
 
 def move_problems(scene, obstacles, start, end, move: int, inside: dict) -> list:

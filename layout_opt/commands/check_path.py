@@ -11,6 +11,7 @@ from rich.console import Console
 from .outcome import Outcome, add_json_flag
 
 EXIT_INFEASIBLE = 1
+LONG_PATH_MOVES = 2000  # a path with at least this many moves shows its progress
 
 
 def register(sub):
@@ -37,7 +38,13 @@ def run(args, console: Console) -> Outcome:
     from mss import check_path  # the evaluator stack, once the input is known to be good
 
     points = path.points if args.point == "D" else platform_from_coupling(path.points, scene.mss.coupling_offset)
-    result = check_path(scene, points)
+    if len(points) - 1 < LONG_PATH_MOVES:
+        result = check_path(scene, points)
+    else:  # about 2.5 ms a move on this machine: a long path shows its progress
+        from ..progress import Counter
+
+        with Counter(console, "check-path", len(points) - 1, "moves") as counter:
+            result = check_path(scene, points, progress=lambda done, total: counter.update(done))
     moves = f"{result.moves} move{'s' if result.moves != 1 else ''}"
     data = {"path": str(args.path), "point": args.point, "feasible": result.feasible, "moves": result.moves, "length_m": result.length}
     if result.feasible:

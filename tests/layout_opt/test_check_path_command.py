@@ -52,3 +52,21 @@ def test_command_json_gives_one_result_object_on_stdout(tmp_path, pole_scene_fil
     assert main(["check-path", str(pole_scene_file), str(tmp_path / "missing.csv"), "--json"]) == 2
     refused = json.loads(capsys.readouterr().out)
     assert refused["exit_status"] == 2 and "file not found" in refused["error"]
+
+
+def test_a_long_path_shows_its_progress_and_the_same_verdict(tmp_path, pole_scene_file, capsys, monkeypatch):
+    import layout_opt.commands.check_path as command
+    import mss.path_check
+
+    rows = np.linspace((1.0, 1.0, 0.7), (3.0, 1.0, 1.2), 7)
+    path = write_file(tmp_path / "long.csv", "x,y,z\n" + "".join(f"{x},{y},{z}\n" for x, y, z in rows))
+    assert main(["check-path", str(pole_scene_file), str(path)]) == 0
+    plain = capsys.readouterr().out
+    assert "check-path:" not in plain
+    monkeypatch.setattr(command, "LONG_PATH_MOVES", 6)
+    monkeypatch.setattr(mss.path_check, "PROGRESS_MOVES", 2)
+    assert main(["check-path", str(pole_scene_file), str(path)]) == 0
+    out = capsys.readouterr().out
+    progress = [line for line in out.splitlines() if line.startswith("check-path:")]
+    assert progress[0].startswith("check-path: 0/6 moves") and progress[-1].startswith("check-path: 6/6 moves (100%)")
+    assert out.splitlines()[-1] == plain.strip()
