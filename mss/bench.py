@@ -139,6 +139,7 @@ def tilted_meshes(base: Path, lab_share: float, out) -> dict:
     from mss.bench_scenes import tilted_mesh_scene
     from mss.evaluate import check_points, evaluate
     from mss.scene import load_scene
+    from mss.solids import SolidError
 
     with tempfile.TemporaryDirectory() as folder:
         scene = load_scene(tilted_mesh_scene(base, Path(folder)))
@@ -148,7 +149,13 @@ def tilted_meshes(base: Path, lab_share: float, out) -> dict:
         reference_seconds = seconds * len(points) / len(subset)
         out(f"scene {scene.name} ({', '.join(o.name for o in scene.obstacles)}; {_triangles(scene):,} mesh triangles, tilted): "
             f"reference {reference_seconds:.2f} s EXTRAPOLATED from {len(subset):,} random grid points")
-        safe = safe_map_time(scene, reference_seconds, out)
+        start = time.perf_counter()
+        try:
+            safe = safe_map_time(scene, reference_seconds, out)
+        except SolidError as error:  # a known failure of the exact collision map, reported as a figure
+            seconds = time.perf_counter() - start
+            out(f"  safe maps FAILED after {seconds:.2f} s ({seconds / reference_seconds:.2f} of the reference's time): {error}")
+            return {"failed": str(error), "seconds": seconds, "reference_s": reference_seconds}
     ratio = safe["share_of_reference"] / lab_share
     out(f"  tilted meshes: the safe maps' share of the reference is {ratio:.2f}x the lab's (target <= 2x)")
     return {**safe, "reference_s": reference_seconds, "ratio_to_lab_share": ratio}
