@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mss import Scene, map_sets, reported, volume_labels
+from mss import CONDITIONS, Scene, map_sets, reported, volume_labels
 
 from .floorplan import MOVE_TOLERANCE
 from .pareto import front_report
@@ -121,23 +121,31 @@ def maps_paragraph(scene, safe) -> list[str]:
             "**not conservative**: a non-feasible position between grid points can lie outside them. Lab frame B, metres; "
             f"`<map>.stl` for the position of D, `<map>_E.stl` for the coupling point E ({offset:.3f} m below D).",
         ]
-    reach = safe.over_reach
-    volumes = safe.volumes
+    reach, volumes = safe.over_reach, safe.volumes
+    mapped = [c for c in reported() if c.map_stem]
+    alone = [c.failure_words for c in CONDITIONS if c not in mapped]
+    these = {1: "this", 2: "either of these"}.get(len(mapped), "any of these")
+    causes = [f"{c.failure_words} (`{c.map_stem}.stl`)" for c in mapped]
+    causes.append(f"or {these}{''.join(f' or {words}' for words in alone)} (`infeasible_map.stl`)")
+    sets = [(c.set_name, c.name) for c in mapped] + [("infeasible", "infeasible")]
     return [
         "The STL maps are **conservative**: every position of the cable attachment point D inside the workspace box "
-        "at which the MSS collides (`collision_map.stl`), has no tension distribution within the limits "
-        "(`force_map.stl`), or either of these or a cable outside its length limits (`infeasible_map.stl`) lies inside "
+        f"{', '.join(causes)} lies inside "
         "the map. A manipulator collision checker that treats them as obstacles therefore never admits a non-feasible "
-        f"position. They are larger than the non-feasible sets by at most {reach['collision_infeasible']:.4f} m "
-        f"(collision), {reach['force_infeasible']:.4f} m (force) and {reach['infeasible']:.4f} m (infeasible): "
+        f"position. They are larger than the non-feasible sets by at most {_listed(f'{reach[key]:.4f} m ({name})' for key, name in sets)}: "
         "no point of a map lies farther than that from a non-feasible position. Volumes: "
-        f"{volumes['collision_infeasible']:.3f} m^3, {volumes['force_infeasible']:.3f} m^3 and "
-        f"{volumes['infeasible']:.3f} m^3 (the grid volumes above count grid points only).",
+        f"{_listed(f'{volumes[key]:.3f} m^3' for key, _ in sets)} (the grid volumes above count grid points only).",
         "",
         "All maps are in the lab frame B, in metres. `<map>.stl` applies to the position of D; `<map>_E.stl` is the same "
         f"map shifted {offset:.3f} m down and applies to the coupling point E (D = E + [0, 0, {offset:.3f}] m). "
         "Each STL file's 80-byte header says the same in short.",
     ]
+
+
+def _listed(items) -> str:
+    """"a, b and c"."""
+    items = list(items)
+    return " and ".join(filter(None, [", ".join(items[:-1]), items[-1]]))
 
 
 def report_markdown(view, candidate, scene, before, after, changes, reproduces, recorded, box, meshes, out, near_bounds=(),

@@ -18,7 +18,7 @@ import importlib
 
 _HOME = {  # module -> the names it exports under their own name
     "collision": ("collision_parts", "fcl_obstacle"),
-    "conditions": ("infeasible_label", "map_sets", "reported", "volume_keys", "volume_labels"),
+    "conditions": ("CONDITIONS", "infeasible_label", "map_sets", "reported", "volume_keys", "volume_labels"),
     "errors": ("InputFileError", "MssError", "SceneError"),
     "evaluate": ("Evaluator", "FeasibilityMaps", "check_points"),
     "exact_map": ("exact_collision_map",),

@@ -3,9 +3,11 @@
 A position is feasible when every condition holds there (the AND over the list). Each
 `Condition` has a name, evaluates at points (the vectorised fast path or the per-point
 reference, same result), says how an `Evaluator` may keep its result between layouts (what it
-depends on), and, if it is reported as a set of its own, that set's name, its STL map and its
-words. Every list of set names (volumes, maps, journal columns, export, recording, editor) is
-derived from `CONDITIONS` here, so a new condition is a class here and its entry in the list.
+depends on), how the safe maps bound the positions where it fails (`safe_bound`: a closed mesh
+or certified cells, `mss.safe_maps`), and, if it is reported as a set of its own, that set's name,
+its STL map and its words. Every list of set names (volumes, maps, safe maps, journal columns,
+export, recording, editor) is derived from `CONDITIONS` here, so a new condition is a class here
+and its entry in the list.
 
 Data form: points (N, 3) [m] in the lab frame; a condition's result is its own array or named
 tuple of arrays (N, ...); `ok(result)` its (N,) bool mask.
@@ -35,6 +37,9 @@ class Condition:
     map_stem: the file stem of that set's STL map (None: no map of its own).
     words, symbol: that set in words and as the paper's symbol, for reports ("force-infeasible",
         "W_f"); a condition without a set is named by its `words` alone ("cable lengths").
+    failure_words: where it fails, as report.md's safe-maps paragraph words it ("at which the MSS
+        collides", "has no tension distribution within the limits").
+    safe_stage: the timing stage of its part of the safe maps.
     """
 
     name: str
@@ -44,6 +49,8 @@ class Condition:
     map_stem: str | None = None
     words: str = ""
     symbol: str | None = None
+    failure_words: str
+    safe_stage: str
 
     @property
     def label(self) -> str:
@@ -73,6 +80,12 @@ class Condition:
         drawn per obstacle, so an obstacle that does not move keeps its part), or None."""
         return None
 
+    def safe_bound(self, scene, lattice):
+        """What contains every position of D in the box of `scene.workspace` where it fails: an
+        `mss.safe_maps.MeshBound` (a closed mesh) or `CellBound` (a certified classifier over the
+        cells of `lattice`, a `mss.certified_cells.CellLattice`)."""
+        raise NotImplementedError
+
 
 def _pulleys(scene) -> tuple:
     return tuple(p.position for p in scene.mss.pulleys)
@@ -82,6 +95,7 @@ class Reachable(Condition):
     """Every cable length within `cable_length_limits` (true everywhere without limits)."""
 
     name, stage, mask_name, words = "reachable", "kinematics", "kinematic_ok", "cable lengths"
+    failure_words, safe_stage = "a cable outside its length limits", "length_cells"
 
     def check(self, scene, points, cables, method, progress):
         return kinematic_ok(cables().lengths, scene.mss.cable_length_limits)
@@ -93,12 +107,19 @@ class Reachable(Condition):
     def ok(self, result):
         return result
 
+    def safe_bound(self, scene, lattice):
+        from .safe_force import LengthCells, length_witnesses
+        from .safe_maps import CellBound
+
+        return CellBound(LengthCells(scene.mss).classify, lambda points: length_witnesses(scene.mss, points))
+
 
 class ForceFeasible(Condition):
     """A cable tension distribution within the limits holds the suspension force (W_f outside)."""
 
     name, stage, mask_name = "force", "tension", "force_feasible"
     set_name, map_stem, words, symbol = "force_infeasible", "force_map", "force-infeasible", "W_f"
+    failure_words, safe_stage = "has no tension distribution within the limits", "force_cells"
 
     def check(self, scene, points, cables, method, progress):
         mss = scene.mss
@@ -121,12 +142,19 @@ class ForceFeasible(Condition):
     def attribution(self, result):
         return result.limiting_bound
 
+    def safe_bound(self, scene, lattice):
+        from .safe_force import ForceCells, probe_witnesses
+        from .safe_maps import CellBound
+
+        return CellBound(ForceCells(scene.mss, lattice.finest_diagonal / 2).classify, lambda points: probe_witnesses(scene.mss, points))
+
 
 class CollisionFree(Condition):
     """No cable, the platform or the rod touches an obstacle (W_c outside); kept per obstacle."""
 
     name, stage, mask_name = "collision", "collision", "collision_free"
     set_name, map_stem, words, symbol = "collision_infeasible", "collision_map", "collision-infeasible", "W_c"
+    failure_words, safe_stage = "at which the MSS collides", "collision_map"
 
     def check(self, scene, points, cables, method, progress):
         if method == "fast":
@@ -157,6 +185,14 @@ class CollisionFree(Condition):
 
     def per_obstacle(self, result):
         return result.blocked
+
+    def safe_bound(self, scene, lattice):
+        """The exact shadow-volume map (`mss.exact_map`), larger by its stated over-reach."""
+        from .exact_map import exact_collision_map
+        from .safe_maps import COLLISION_TOLERANCE, MeshBound
+
+        exact = exact_collision_map(scene, COLLISION_TOLERANCE)
+        return MeshBound(exact.mesh, exact.over_reach)
 
 
 def _compact(column: np.ndarray) -> np.ndarray:

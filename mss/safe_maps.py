@@ -5,6 +5,11 @@ lab frame B [m] (by file stem: collision_map, force_map, infeasible_map), their 
 and the over-reach [m]; `meshes()` adds the `_E` maps for point E (shifted down by the coupling
 offset), `header(stem)` the 80-byte STL header that says what a map is.
 
+The maps come from the conditions (`mss.conditions.CONDITIONS`): each gives its bound
+(`Condition.safe_bound`), a closed mesh (`MeshBound`) or a certified cell classifier (`CellBound`,
+subdivided here); each condition with a map stem gets its map, and the infeasible map is the union
+of them all. For today's conditions:
+
 What is guaranteed, within the workspace box grown by BOX_MARGIN (the maps end there, so no
 position of the workspace box lies on a map's surface):
 - collision_map: the exact shadow-volume map of `mss.exact_map` (every D whose cables, platform
@@ -23,22 +28,24 @@ when every part is proven feasible, so on the scenes tried the force map's over-
 finest cell's diagonal (at most DEFAULT_CELL_DIAGONAL, 2 cm).
 """
 
-import time
+import functools
 from dataclasses import dataclass, field
+from typing import Callable, NamedTuple
 
 import numpy as np
 import trimesh
 
 from .certified_cells import CellLattice, Subdivision, cell_lattice, certified_cells, drop_loose_cells, over_reach, witness_bounds
-from .exact_map import exact_collision_map, output_mesh
-from .safe_force import ForceCells, LengthCells, length_witnesses, probe_witnesses
+from .conditions import CONDITIONS, map_sets, reported
+from .exact_map import output_mesh
 from .solids import to_manifold
+from .timing import Stopwatch
 from .voxel_mesh import cells_mesh, fill_non_manifold
 
 BOX_MARGIN = 0.01  # [m] the maps cover the workspace box grown by this, so no workspace point lies on their surface
 COLLISION_TOLERANCE = 2e-3  # [m] the collision map's polytopes exceed balls and circles by at most this (coarser: faster unions)
 DEFAULT_CELL_DIAGONAL = 0.02  # [m] finest cell diagonal of the force and length maps (the lattice's is at most this)
-MAP_KEYS = {"collision_map": "collision_infeasible", "force_map": "force_infeasible", "infeasible_map": "infeasible"}
+MAP_KEYS = map_sets()  # file stem -> the set its map contains
 
 
 @dataclass(frozen=True)
@@ -85,48 +92,80 @@ class SafeMaps:
         }
 
 
+class MeshBound(NamedTuple):
+    """A condition's non-feasible set bounded by a closed mesh (lab frame B), `reach` [m] beyond it."""
+
+    mesh: trimesh.Trimesh
+    reach: float
+
+
+class CellBound(NamedTuple):
+    """A condition's non-feasible set bounded by certified cells: `classify(centres, half, context)`
+    gives each cell's verdict (`mss.certified_cells`), `probe(points)` a witness of the set near
+    each point (NaN: none found)."""
+
+    classify: Callable
+    probe: Callable
+
+
 def safe_maps(scene, cell_diagonal: float = DEFAULT_CELL_DIAGONAL) -> SafeMaps:
-    """The three safe maps of `scene`; force and length cells of diagonal <= `cell_diagonal` [m]."""
-    timings, clock = {}, time.perf_counter()
-
-    def lap(stage):
-        nonlocal clock
-        now = time.perf_counter()
-        timings[stage] = now - clock
-        clock = now
-
+    """The safe maps of `scene`: each condition's bound (`Condition.safe_bound`), a map per
+    condition with a map stem and the infeasible map of them all; cells of diagonal <=
+    `cell_diagonal` [m]."""
+    watch = Stopwatch()
     workspace = scene.workspace
     low, high = np.asarray(workspace.min, float) - BOX_MARGIN, np.asarray(workspace.max, float) + BOX_MARGIN
     grown = scene.model_copy(update={"workspace": workspace.model_copy(update={"min": tuple(low), "max": tuple(high)})})
     lattice = cell_lattice(low, high, cell_diagonal)
-    collision = exact_collision_map(grown, COLLISION_TOLERANCE)
-    lap("collision_map")
-    stats, reach = {}, {}
-    force_probe = lambda points: probe_witnesses(scene.mss, points)  # noqa: E731
-    length_probe = lambda points: length_witnesses(scene.mss, points)  # noqa: E731
-    force = _map_cells(lattice, ForceCells(scene.mss, lattice.finest_diagonal / 2).classify, force_probe)
-    stats["force"] = force.stats
-    reach["force_infeasible"] = over_reach(lattice, force.open_cells, force.witness, force_probe) if force.kept.any() else 0.0
-    lap("force_cells")
-    lengths = _map_cells(lattice, LengthCells(scene.mss).classify, length_probe, fill=False)  # meshed only in the union
-    stats["lengths"] = lengths.stats
-    lap("length_cells")
-    reach["collision_infeasible"] = collision.over_reach
-    nearer = lambda points: _nearer(points, force_probe(points), length_probe(points))  # noqa: E731
-    other = _union(lattice, force, lengths, nearer) if lengths.kept.any() else force
-    del lengths
-    other_reach = over_reach(lattice, other.open_cells, other.witness, nearer) if other.kept.any() else 0.0
-    reach["infeasible"] = max(reach["collision_infeasible"], other_reach)
-    force_mesh = cells_mesh(force.kept, lattice.box_min, lattice.finest_size)
-    other_mesh = cells_mesh(other.kept, lattice.box_min, lattice.finest_size) if other is not force else force_mesh
-    del force, other
-    meshes = {
-        "collision_map": collision.mesh,
-        "force_map": force_mesh,
-        "infeasible_map": mesh_union(collision.mesh, other_mesh),
-    }
-    lap("meshes")
-    return SafeMaps(lattice, meshes, reach, scene.mss.coupling_offset, timings, stats)
+    solids, cells, stats = {}, {}, {}
+    for condition in CONDITIONS:
+        bound = condition.safe_bound(grown, lattice)
+        if isinstance(bound, MeshBound):
+            solids[condition] = bound
+        else:
+            filled = condition.map_stem is not None  # a condition without a map of its own is meshed only in the union
+            cells[condition] = (_map_cells(lattice, bound.classify, bound.probe, fill=filled), bound.probe)
+            stats[condition.name] = cells[condition][0].stats
+        watch.lap(condition.safe_stage)
+    reach = {}  # the cell maps' over-reach first, then the meshes' (summary.json's order)
+    for condition, (kept, probe) in cells.items():
+        if condition.map_stem:
+            reach[condition.set_name] = over_reach(lattice, kept.open_cells, kept.witness, probe) if kept.kept.any() else 0.0
+    for condition, bound in solids.items():
+        if condition.map_stem:
+            reach[condition.set_name] = bound.reach
+    probes = [probe for _, probe in cells.values()]
+    probe = lambda points: _nearest(points, [p(points) for p in probes])  # noqa: E731
+    union = _union_of(lattice, {condition: kept for condition, (kept, _) in cells.items()}, probe)
+    union_reach = over_reach(lattice, union.open_cells, union.witness, probe) if union is not None and union.kept.any() else 0.0
+    reach["infeasible"] = max([union_reach, *(bound.reach for bound in solids.values())])
+    mapped = {condition: kept for condition, (kept, _) in cells.items() if condition.map_stem}
+    del cells  # the other conditions' cells are in the union now (each is a dense lattice)
+    meshes = {}
+    for condition in reported():
+        if condition.map_stem:
+            meshes[condition.map_stem] = solids[condition].mesh if condition in solids else _cells_mesh(lattice, mapped[condition])
+    union_mesh = next((meshes[c.map_stem] for c, kept in mapped.items() if kept is union), None)
+    if union is not None and union_mesh is None:
+        union_mesh = _cells_mesh(lattice, union)
+    del mapped, union
+    meshes["infeasible_map"] = functools.reduce(mesh_union, [bound.mesh for bound in solids.values()] + ([union_mesh] if union_mesh is not None else []))
+    watch.lap("meshes")
+    return SafeMaps(lattice, meshes, reach, scene.mss.coupling_offset, watch.timings, stats)
+
+
+def _cells_mesh(lattice: CellLattice, cells: Subdivision) -> trimesh.Trimesh:
+    return cells_mesh(cells.kept, lattice.box_min, lattice.finest_size)
+
+
+def _union_of(lattice: CellLattice, subdivisions: dict, probe) -> Subdivision | None:
+    """The cells of any of the cell maps (condition -> its subdivision), filled to a manifold: one
+    that keeps none adds none, and a map's own cells alone are the union. None without cell maps."""
+    touching = [(c, s) for c, s in subdivisions.items() if s.kept.any()]
+    if len(touching) == 1 and touching[0][0].map_stem is not None:
+        return touching[0][1]
+    parts = [s for _, s in touching] or list(subdivisions.values())[:1]
+    return _union(lattice, parts, probe) if parts else None
 
 
 def _map_cells(lattice: CellLattice, classify, probe, fill: bool = True) -> Subdivision:
@@ -139,20 +178,21 @@ def _map_cells(lattice: CellLattice, classify, probe, fill: bool = True) -> Subd
     return cells._replace(open_cells=np.concatenate([cells.open_cells, added]))
 
 
-def _union(lattice: CellLattice, first: Subdivision, second: Subdivision, probe) -> Subdivision:
-    """The cells of either map (filled to a manifold); open where neither has a witness."""
-    kept, witness = first.kept | second.kept, first.witness | second.witness
-    cells = np.concatenate([first.open_cells, second.open_cells])
+def _union(lattice: CellLattice, parts: list, probe) -> Subdivision:
+    """The cells of any of `parts` (filled to a manifold); open where none has a witness."""
+    kept = functools.reduce(np.logical_or, [part.kept for part in parts])
+    witness = functools.reduce(np.logical_or, [part.witness for part in parts])
+    cells = np.concatenate([part.open_cells for part in parts])
     cells = cells[~witness[tuple(cells.T)]]
     cells = np.stack(np.unravel_index(np.unique(np.ravel_multi_index(cells.T, kept.shape)), kept.shape), axis=1)
     added = fill_non_manifold(kept, lambda added: witness_bounds(lattice, added, witness, probe))
     return Subdivision(kept, witness, np.concatenate([cells, added]), {})
 
 
-def _nearer(points: np.ndarray, first: np.ndarray, second: np.ndarray) -> np.ndarray:
-    """Per point, the nearer of two witness points (NaN: none)."""
+def _nearest(points: np.ndarray, witnesses: list) -> np.ndarray:
+    """Per point, the nearest of the witness points (NaN: none)."""
     far = lambda w: np.nan_to_num(np.linalg.norm(w - points, axis=1), nan=np.inf)  # noqa: E731
-    return np.where((far(second) < far(first))[:, None], second, first)
+    return functools.reduce(lambda first, second: np.where((far(second) < far(first))[:, None], second, first), witnesses)
 
 
 def mesh_union(first: trimesh.Trimesh, second: trimesh.Trimesh) -> trimesh.Trimesh:
