@@ -6,9 +6,12 @@ import pytest
 import trimesh
 import yaml
 
+import mss.conditions
+import mss.safe_maps
 from mss.certified_cells import FREE, FULL, UNSURE, cell_lattice, certified_cells
+from mss.conditions import Condition, ForceFeasible, Reachable
 from mss.evaluate import check_points
-from mss.safe_maps import MAP_KEYS, safe_maps
+from mss.safe_maps import MAP_KEYS, MeshBound, safe_maps
 from mss.scene import load_scene
 from mss.voxel_mesh import cells_mesh, fill_non_manifold
 
@@ -153,3 +156,34 @@ def test_subdivision_keeps_what_the_classifier_cannot_rule_out():
     inside = np.linalg.norm(centres - centre, axis=1) <= radius
     assert kept.reshape(-1)[inside].all()
     assert stats["full"] > 0 and stats["kept_finest"] > 0
+
+
+class _Slab(Condition):
+    """A stand-in for a new condition, bounded by a mesh (a box of D positions): cheaper here than
+    the exact collision map it replaces."""
+
+    name, stage, mask_name = "slab", "slab", "slab_free"
+    set_name, map_stem, words, symbol = "slab_infeasible", "slab_map", "slab-infeasible", "W_s"
+    failure_words, safe_stage = "inside the slab", "slab_map"
+    BOX = ((0.5, 0.5, 0.6), (1.0, 1.2, 0.9))
+
+    def safe_bound(self, scene, lattice):
+        return MeshBound(trimesh.creation.box(bounds=self.BOX), 0.0)
+
+
+def test_the_maps_are_those_of_the_conditions(tmp_path, monkeypatch):
+    conditions = (Reachable(), _Slab(), ForceFeasible())
+    for module in (mss.conditions, mss.safe_maps):
+        monkeypatch.setattr(module, "CONDITIONS", conditions)
+    monkeypatch.setattr(mss.safe_maps, "MAP_KEYS", mss.conditions.map_sets())
+    scene = random_scene(tmp_path, 3)
+    maps = safe_maps(scene, CELL)
+    assert list(maps.meshes_d) == ["slab_map", "force_map", "infeasible_map"] and set(maps.stats) == {"reachable", "force"}
+    assert list(maps.over_reach) == ["force_infeasible", "slab_infeasible", "infeasible"]
+    assert maps.volumes["slab_infeasible"] == pytest.approx(np.prod(np.subtract(*_Slab.BOX[::-1])))
+    inside = np.random.default_rng(0).uniform(*_Slab.BOX, size=(200, 3))
+    points = np.random.default_rng(1).uniform(scene.workspace.min, scene.workspace.max, size=(SAMPLES, 3))
+    force_failing = points[~check_points(scene, points).force_feasible]
+    infeasible = maps.meshes_d["infeasible_map"]
+    assert infeasible.contains(inside).all() and infeasible.contains(force_failing).all()
+    assert maps.volumes["infeasible"] >= max(maps.volumes["slab_infeasible"], maps.volumes["force_infeasible"])
