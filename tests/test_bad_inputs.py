@@ -266,6 +266,9 @@ def test_out_under_a_file_is_refused_for_every_command(tmp_path, capsys):
     for argv in (["evaluate", scene, "--out", under], ["urdf", scene, "-o", under / "mss.urdf"],
                  ["optimise", write_experiment(tmp_path), "--out", under]):
         _refused(argv, capsys, "file", tmp_path)  # refused before any evaluation
+    err = _refused(["urdf", scene, "-o", under / "mss.urdf"], capsys, (f"{tmp_path / 'file'}: a file", "mss.urdf"), tmp_path)
+    assert ".tmp-" not in err
+    _refused(["urdf", scene, "-o", tmp_path], capsys, ("is a folder", "mss.urdf"), tmp_path)
 
 
 def test_a_full_disk_while_evaluating_leaves_the_old_outputs_whole(tmp_path, capsys, monkeypatch):

@@ -13,8 +13,13 @@ def register(sub):
 
 
 def run(args, console: Console) -> int:
-    from mss import load_scene, write_text_atomic
+    from mss import check_creatable, load_scene, write_text_atomic
 
+    from ..errors import UsageError
+
+    if args.output.is_dir():
+        raise UsageError(f"-o: '{args.output}' is a folder; give a file path such as {args.output / 'mss.urdf'}")
+    check_creatable(args.output)  # names the file or folder in the way, not a temporary file
     scene = load_scene(args.scene)
     from mss import build_urdf
 
