@@ -93,7 +93,7 @@ from .timing import Stopwatch
 FAR_MARGIN = 1.01  # the far copy of a shadow lies 1 % beyond the farthest box corner
 PARALLEL_FROM = 200  # grown pieces from which the per-cable unions run in worker processes
 OUTPUT_TOLERANCE = 1e-6  # [m] manifold3d simplification of the final mesh (merges coplanar faces)
-BRIDGE = 5e-5  # [m] half-size of the boxes that join a solid touching itself along an edge
+BRIDGE = 2e-4  # [m] half-size of the boxes that join a solid touching itself along an edge
 OUTPUT_GROWTH = OUTPUT_TOLERANCE + BRIDGE * math.sqrt(3)  # [m] how far `output_mesh` may reach beyond its solid
 MAX_BRIDGE_ROUNDS = 8
 
@@ -388,20 +388,22 @@ def output_mesh(solid: m3d.Manifold) -> trimesh.Trimesh:
     Where the solid touches itself along an edge (two shadows meeting edge to edge: four faces
     on one edge once the duplicated vertices are welded) or rounding flips a sliver, a small box
     (BRIDGE half-size) is added around each such edge and the rest repeated; the map only grows,
-    by at most OUTPUT_GROWTH.
+    by at most OUTPUT_GROWTH (both variants' bad edges are bridged each round).
     """
     if solid.is_empty():
         return trimesh.Trimesh()
+    solid = to_manifold(*manifold_arrays(solid))  # from its arrays: what follows depends on the geometry only
+    cube = np.array([[x, y, z] for x in (-BRIDGE, BRIDGE) for y in (-BRIDGE, BRIDGE) for z in (-BRIDGE, BRIDGE)])
     for _ in range(MAX_BRIDGE_ROUNDS):
+        bad = []  # the bad edges of both variants, as (2, 3) end points
         for simplified in (solid.set_tolerance(OUTPUT_TOLERANCE), solid):
             mesh = _float32_mesh(simplified)
             if mesh.is_watertight and mesh.is_winding_consistent:
                 return mesh
-        bad = _non_manifold_edges(mesh)
-        if len(bad) == 0:
+            bad.extend(mesh.vertices[_non_manifold_edges(mesh)])
+        if not bad:
             break
-        cube = np.array([[x, y, z] for x in (-BRIDGE, BRIDGE) for y in (-BRIDGE, BRIDGE) for z in (-BRIDGE, BRIDGE)])
-        solid = union_solids([solid] + [hull(minkowski_points(mesh.vertices[edge], cube)) for edge in bad])
+        solid = union_solids([solid] + [hull(minkowski_points(ends, cube)) for ends in bad])
     raise SolidError("the collision map does not stay closed at float32 precision")
 
 
