@@ -191,7 +191,10 @@ def write_best(run_dir: Path, layout, best: "Candidate", baseline: "Candidate") 
         scene_path = staging / "scene.yaml"
         save_scene(layout, scene_path)
         reloaded = load_scene(scene_path)
-        data = summary(evaluate_scene(reloaded), reloaded.name, scene_path, "fast")
+        # Equal by value, the layout is evaluated for it: its obstacles keep the run's mesh bodies,
+        # whose structures are built (a reloaded body builds them again, seconds per mesh file).
+        evaluated = layout if reloaded == layout else reloaded
+        data = summary(evaluate_scene(evaluated), reloaded.name, scene_path, "fast")
         baseline_volume = baseline.volumes.get("feasible_m3")
         best_volume = best.volumes["feasible_m3"]
         data["candidate"] = best.id
