@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from layout_opt.cli import main
+from layout_opt.evaluation_files import summary as evaluation_summary
 from layout_opt.run import best_candidate
 from mss.evaluate import evaluate
 from mss.scene import load_scene
@@ -74,6 +75,8 @@ def test_optimise_command_writes_best_and_csv(tmp_path, experiment_file):
     assert summary["baseline_volume_m3"] == float(rows[0]["feasible_m3"])
     assert np.isclose(summary["improvement_m3"], float(best_row["feasible_m3"]) - float(rows[0]["feasible_m3"]))
     best_scene = load_scene(run_dir / "best" / "scene.yaml")
+    fresh = evaluation_summary(evaluate(best_scene), best_scene.name, run_dir / "best" / "scene.yaml", "fast")
+    assert {k: v for k, v in summary.items() if k in fresh} == fresh  # the file as loaded, evaluated afresh
     assert best_scene.obstacle("block").pose.xyz[:2] == (float(best_row["block.x"]), float(best_row["block.y"]))
     assert best_scene.obstacle("table").kind == "box"
 
