@@ -7,7 +7,6 @@ its excess [m] stated, so that every set built from them is conservative by a kn
 """
 
 import math
-from functools import lru_cache
 
 import manifold3d as m3d
 import numpy as np
@@ -58,9 +57,6 @@ def box_solid(box_min, box_max) -> m3d.Manifold:
 # --- polytopes that contain balls and circles --------------------------------------------------
 
 
-# A pure function of a small int (1..MAX_SPHERE_SUBDIVISIONS), returning read-only arrays: memoising
-# it is the right tool (it is a table of constants, the same for every scene and caller), not state.
-@lru_cache(maxsize=MAX_SPHERE_SUBDIVISIONS)
 def _unit_icosphere(subdivisions: int) -> tuple[np.ndarray, float]:
     """Icosphere vertices scaled so every face is at distance 1 from the centre; circumradius."""
     sphere = trimesh.creation.icosphere(subdivisions=subdivisions, radius=1.0)
@@ -73,6 +69,11 @@ def _unit_icosphere(subdivisions: int) -> tuple[np.ndarray, float]:
     return vertices, float(np.linalg.norm(vertices, axis=1).max())
 
 
+# A table of constants built once at import (about 30 ms), read-only: no cache that fills while
+# the program runs.
+UNIT_ICOSPHERES = tuple(_unit_icosphere(s) for s in range(1, MAX_SPHERE_SUBDIVISIONS + 1))
+
+
 def containing_ball(radius: float, tolerance: float = GROWTH_TOLERANCE) -> tuple[np.ndarray, float]:
     """Vertices (k, 3) of a polytope containing the ball of `radius` [m] at 0, and its excess [m].
 
@@ -80,7 +81,7 @@ def containing_ball(radius: float, tolerance: float = GROWTH_TOLERANCE) -> tuple
     `radius` by at most `tolerance`, or the finest one.
     """
     for subdivisions in range(1, MAX_SPHERE_SUBDIVISIONS + 1):
-        vertices, circumradius = _unit_icosphere(subdivisions)
+        vertices, circumradius = UNIT_ICOSPHERES[subdivisions - 1]
         if radius * (circumradius - 1.0) <= tolerance:
             break
     return vertices * radius, radius * (circumradius - 1.0)
