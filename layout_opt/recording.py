@@ -66,7 +66,6 @@ from .colours import (
     map_colours,
     obstacle_colour,
 )
-from .front_recording import FrontLog
 from .journal import VOLUME_KEYS, Candidate
 from .map_view import MapView
 from .objective import objective_volumes, required_points
@@ -137,7 +136,11 @@ class Recorder:
         with_front = experiment is not None and experiment.objective.trade_off is not None
         self.rec.save(self._partial, default_blueprint=review_blueprint(space is not None, with_front=with_front))
         self.rec.send_recording_name(name or scene.name)
-        self.front = FrontLog(self.rec, TIMELINE, name or scene.name) if with_front else None
+        self.front = None
+        if with_front:  # matplotlib (the front's PNG) is imported only by runs that have a front
+            from .front_recording import FrontLog
+
+            self.front = FrontLog(self.rec, TIMELINE, name or scene.name)
         self._log_static()
         self.rec.flush()  # static rows in chunks of their own: the batcher orders an entity's static and temporal chunks at random
 
