@@ -95,13 +95,19 @@ def _lock(run_dir: Path):
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
         handle.seek(0)
-        holder = handle.read().strip() or "another process"
+        holder = handle.read()
         handle.close()
-        raise RunDirError(f"--out: '{run_dir}' is in use by {holder}; wait until it ends, or choose another folder") from None
+        raise _in_use(run_dir, holder) from None
     handle.truncate(0)
     handle.write(f"mss-layout process {os.getpid()} on {socket.gethostname()}\n")
     handle.flush()
     return handle
+
+
+def _in_use(run_dir: Path, lock_text: str) -> RunDirError:
+    """The refusal of a RUN_DIR whose lock is held; `lock_text` is what its holder wrote in it."""
+    holder = lock_text.strip() or "another process"
+    return RunDirError(f"--out: '{run_dir}' is in use by {holder}; wait until it ends, or choose another folder")
 
 
 def _refuse_if_in_use(run_dir: Path) -> None:
@@ -113,8 +119,7 @@ def _refuse_if_in_use(run_dir: Path) -> None:
         try:
             fcntl.flock(handle, fcntl.LOCK_SH | fcntl.LOCK_NB)
         except BlockingIOError:
-            holder = handle.read().strip() or "another process"
-            raise RunDirError(f"--out: '{run_dir}' is in use by {holder}; wait until it ends, or choose another folder") from None
+            raise _in_use(run_dir, handle.read()) from None
 
 
 def write_info(run_dir: Path, experiment_path: Path, experiment, settings: RunSettings, storage: str | None) -> None:

@@ -23,16 +23,21 @@ def process_alive(pid: int) -> bool:
     return True
 
 
+def _partial_prefix(target: Path) -> str:
+    """The name of `target`'s partial files and folders, without the writer's PID."""
+    return f".{target.name}.partial-"
+
+
 def partial_path(target) -> Path:
     """Where this process builds `target` before renaming it into place."""
     target = Path(target)
-    return target.with_name(f".{target.name}.partial-{os.getpid()}")
+    return target.with_name(f"{_partial_prefix(target)}{os.getpid()}")
 
 
 def remove_dead_partials(target) -> None:
     """Remove the partial files and folders of `target` left by writers that were killed."""
     target = Path(target)
-    prefix = f".{target.name}.partial-"
+    prefix = _partial_prefix(target)
     for partial in target.parent.iterdir():
         pid = partial.name[len(prefix):]
         if not partial.name.startswith(prefix) or not pid.isdigit() or process_alive(int(pid)):
