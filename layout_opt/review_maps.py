@@ -29,7 +29,10 @@ def merged_flat(mesh: trimesh.Trimesh, spacing) -> trimesh.Trimesh:
         return mesh
     spacing = np.asarray(spacing, float)
     vertices, faces = fast_simplification.simplify(np.asarray(mesh.vertices) / spacing, np.asarray(mesh.faces), lossless=True)
-    return trimesh.Trimesh(vertices * spacing, faces, process=False)  # merging vertices would pinch touching parts
+    merged = trimesh.Trimesh(vertices * spacing, faces, process=False)  # merging vertices would pinch touching parts
+    # The lossless collapses can open a closed surface (seen on a union of touching balls): then
+    # the recording shows the surface unmerged rather than a map with holes.
+    return merged if merged.is_watertight or not mesh.is_watertight else mesh
 
 
 def display_mesh(mesh: trimesh.Trimesh, max_faces: int = MAX_DISPLAY_FACES) -> trimesh.Trimesh:

@@ -2,7 +2,7 @@
 
 import numpy as np
 import trimesh
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from layout_opt.review_maps import FEASIBLE_POINT_STRIDE, display_map, feasible_display_points, merged_flat
@@ -33,6 +33,7 @@ def _mask(rng, grid) -> np.ndarray:
 
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 2**32 - 1))
+@example(737498830)  # the lossless merge opened this surface (CI, 15 Dec 2026)
 def test_merging_flat_stretches_keeps_the_surface(seed):
     rng = np.random.default_rng(seed)
     grid = _grid(rng)
