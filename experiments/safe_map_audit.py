@@ -8,8 +8,8 @@ maps, loads the six STL files with trimesh and samples D:
 
 - uniformly in the workspace box;
 - near each D map's surface (surface points moved along the normal by up to 2 cm, either way);
-- near each obstacle (its bounding box grown by 5 cm) and in its cable shadows (a point near the
-  obstacle pushed away from a pulley), where millimetre obstacles hide from uniform sampling.
+- near each obstacle (its bounding box grown by 5 cm) and in its cable shadows (a point within 1 cm
+  of its bounding box pushed away from a pulley), where millimetre obstacles hide from uniform sampling.
 
 Each point is classified by `audit_reference.py` (its own FCL scene from the YAML, its own HiGHS
 tension LP; cross-checked against `mss`'s fast path on every point and its per-point reference on
@@ -96,12 +96,11 @@ def _near_obstacles(scene, count: int, rng, inside_box) -> np.ndarray:
         return np.zeros((0, 3))
     chunks, per = [], count // len(scene.obstacles) + 1
     for obstacle in scene.obstacles:
-        pad = 0.05 + scene.platform_radius
-        close = obstacle.low - pad + rng.random((8 * per, 3)) * (obstacle.high - obstacle.low + 2 * pad)
-        pulleys = scene.pulleys[rng.integers(len(scene.pulleys), size=len(close))]
-        stretch = 1 + rng.exponential(0.5, (len(close), 1))
-        shadows = pulleys + stretch * (close - pulleys)
-        chunks.append(np.concatenate([inside_box(close)[: per // 2], inside_box(shadows)[: per - per // 2]]))
+        close = [obstacle.low - pad + rng.random((8 * per, 3)) * (obstacle.high - obstacle.low + 2 * pad)
+                 for pad in (0.05 + scene.platform_radius, scene.cable_radius + 0.01)]  # wide for the box, tight for the shadows
+        pulleys = scene.pulleys[rng.integers(len(scene.pulleys), size=8 * per)]
+        shadows = pulleys + (1 + rng.exponential(0.5, (8 * per, 1))) * (close[1] - pulleys)
+        chunks.append(np.concatenate([inside_box(close[0])[: per // 2], inside_box(shadows)[: per - per // 2]]))
     return np.concatenate(chunks)[:count]
 
 
@@ -277,26 +276,28 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--kinds", nargs="*", default=["lab", *KINDS], help=f"lab and any of {', '.join(KINDS)}")
     parser.add_argument("--seeds", type=int, default=2, help="random scenes per kind")
+    parser.add_argument("--first-seed", type=int, default=0, help="the first random scene's seed")
     parser.add_argument("--uniform", type=int, default=8000, help="uniform D samples per map set (lab: x4)")
     parser.add_argument("--near", type=int, default=4000, help="samples near maps and obstacles per map set (lab: x2)")
     parser.add_argument("--reach", type=int, default=40, help="feasible points inside each map measured for over-reach")
     parser.add_argument("--reference", type=int, default=500, help="points also checked by mss's per-point reference")
-    parser.add_argument("--export-seeds", type=int, default=1, help="seeds per kind whose export bundle is audited too (the lab's: if >= 1)")
+    parser.add_argument("--export-seeds", type=int, default=1, help="seeds per kind (from the first) whose export bundle is audited too (the lab's: if >= 1)")
     parser.add_argument("--json", type=Path, help="write the rows here")
     args = parser.parse_args(argv)
     rows = []
     with tempfile.TemporaryDirectory() as folder:
-        for kind in args.kinds:
-            for seed in range(1 if kind == "lab" else args.seeds):
-                rng = np.random.default_rng(seed)
-                work = Path(folder) / f"{kind}{seed}"
-                path = LAB if kind == "lab" else KINDS[kind](work / "scene", seed)
-                scale = {"uniform": args.uniform, "near": args.near}
-                lab_args = argparse.Namespace(**vars(args) | ({"uniform": 4 * scale["uniform"], "near": 2 * scale["near"]} if kind == "lab" else {}))
-                rows.append(audit_scene(kind, path, work, lab_args, rng, seed < args.export_seeds))
-                print_row(rows[-1])
-                if args.json:
-                    args.json.write_text(json.dumps(rows, indent=1))
+        runs = [(kind, seed) for seed in range(args.first_seed, args.first_seed + args.seeds) for kind in args.kinds
+                if kind != "lab" or seed == args.first_seed]  # every kind once before the next seed
+        for kind, seed in runs:
+            rng = np.random.default_rng(seed)
+            work = Path(folder) / f"{kind}{seed}"
+            path = LAB if kind == "lab" else KINDS[kind](work / "scene", seed)
+            scale = {"uniform": 4 * args.uniform, "near": 2 * args.near} if kind == "lab" else {}
+            export = seed < args.first_seed + args.export_seeds
+            rows.append(audit_scene(kind, path, work, argparse.Namespace(**vars(args) | scale), rng, export))
+            print_row(rows[-1])
+            if args.json:
+                args.json.write_text(json.dumps(rows, indent=1))
     audited = [r[c] for r in rows for c in ("evaluate", "export") if c in r and "failed" not in r[c]]
     total = sum(sum(entry["samples"].values()) for entry in audited)
     escapes = sum(sum(m["outside"].values()) + m["outside_E"] for entry in audited for m in entry["maps"].values())
@@ -307,6 +308,12 @@ def main(argv=None) -> int:
     print(f"total: {total:,} points on {len(audited)} map sets, {escapes} non-feasible outside their map (D and E); "
           f"over-reach found at most {found:.4f} m, stated at most {stated:.4f} m, {beyond} measured beyond the stated; "
           f"{failed} commands failed", flush=True)
+    per_kind = {}
+    for r in rows:
+        for c in ("evaluate", "export"):
+            if c in r and "failed" not in r[c]:
+                per_kind[f"{r['kind']} {c}"] = per_kind.get(f"{r['kind']} {c}", 0) + sum(r[c]["samples"].values())
+    print("points per kind: " + ", ".join(f"{k} {v:,}" for k, v in per_kind.items()), flush=True)
     return 1 if escapes or failed else 0
 
 
