@@ -3,7 +3,8 @@
 Each writes scene.yaml (and its meshes) into a folder and returns the path. The kinds cover what
 hidden scenes may hold: tilted non-convex meshes given in millimetres (a torus, a U-channel),
 scaled and rotated; boxes, cylinders and spheres, rotated; 3 to 6 cables; an f_z range; the
-coupling rod; obstacles that cross the workspace box's faces; tiny (millimetres) and huge ones.
+coupling rod; obstacles that cross the workspace box's faces; tiny (millimetres) and huge ones;
+edge cases of the file format (`odd`).
 """
 
 from pathlib import Path
@@ -109,4 +110,24 @@ def boundary(folder: Path, seed: int) -> Path:
     return _write(folder, f"boundary-{seed}", mss, obstacles)
 
 
-KINDS = {"torus": torus, "channel": channel, "mixed": mixed, "boundary": boundary}
+def odd(folder: Path, seed: int) -> Path:
+    """Edge cases of the file format: f_min 0, no cable length limits, a platform thinner than the
+    cable, a rod with no offset, a pulley below the box's top, overlapping boxes, a thin plate and
+    an inside-out PLY mesh."""
+    rng = np.random.default_rng(seed)
+    mss = _mss(rng, 4, False, True)
+    mss |= {"tension_limits": [0.0, 900.0], "platform_diameter": 0.015, "cable_diameter": 0.02, "coupling_offset": 0.0}
+    del mss["cable_length_limits"]
+    mss["pulleys"][0]["position"][2] = float(rng.uniform(1.4, 1.7))
+    block = trimesh.creation.box([0.3, 0.4, 0.5])
+    block.invert()
+    obstacles = [
+        {"name": "box_a", "box": [0.6, 0.4, 0.4], "pose": _pose(rng, [1.0, 1.0, 0.9], tilt=0.4)},
+        {"name": "box_b", "box": [0.3, 0.7, 0.3], "pose": _pose(rng, [1.1, 1.1, 1.0], tilt=0.4)},
+        {"name": "sheet", "box": [0.9, 0.6, 0.004], "pose": _pose(rng, rng.uniform([0.4, 0.4, 1.2], [1.6, 1.6, 1.6]), tilt=0.7)},
+        {"name": "inverted", "mesh": "meshes/inverted.ply", "pose": _pose(rng, rng.uniform([0.3, 0.3, 0.5], [1.7, 1.7, 1.0]), tilt=0.3)},
+    ]
+    return _write(folder, f"odd-{seed}", mss, obstacles, meshes={"inverted.ply": block})
+
+
+KINDS = {"torus": torus, "channel": channel, "mixed": mixed, "boundary": boundary, "odd": odd}

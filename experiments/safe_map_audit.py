@@ -7,7 +7,8 @@ box's faces, millimetre and huge obstacles) this runs `mss-layout evaluate SCENE
 maps, loads the six STL files with trimesh and samples D:
 
 - uniformly in the workspace box;
-- near each D map's surface (surface points moved along the normal by up to 2 cm, either way);
+- near each D map's surface (surface points moved along the normal by 0.1 mm to 2 cm, log-uniform,
+  either way);
 - near each obstacle (its bounding box grown by 5 cm) and in its cable shadows (a point within 1 cm
   of its bounding box pushed away from a pulley), where millimetre obstacles hide from uniform sampling.
 
@@ -83,7 +84,8 @@ def sample_points(scene, maps: dict, count_uniform: int, count_near: int, rng) -
         mesh = maps[stem]
         if len(mesh.faces):
             surface, faces = trimesh.sample.sample_surface(mesh, 3 * per_map, seed=int(rng.integers(2**31)))
-            moved = surface + mesh.face_normals[faces] * rng.uniform(-NEAR_SURFACE, NEAR_SURFACE, (len(faces), 1))
+            distance = NEAR_SURFACE * 10 ** rng.uniform(-2.3, 0, (len(faces), 1)) * rng.choice([-1, 1], (len(faces), 1))
+            moved = surface + mesh.face_normals[faces] * distance  # log-uniform, 0.1 mm to 2 cm, either side
             near.append(inside_box(moved)[:per_map])
     sets["near_maps"] = np.concatenate(near) if near else np.zeros((0, 3))
     sets["near_obstacles"] = _near_obstacles(scene, count_near - len(sets["near_maps"]), rng, inside_box)
