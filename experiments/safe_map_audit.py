@@ -274,6 +274,28 @@ def print_row(row: dict) -> None:
                 print(f"      escapes at {m['escape_points'][:5]} depth {m['escape_depth_m'][:5]}", flush=True)
 
 
+def _cell(m: dict) -> tuple:
+    """One map's entries of a table row: non-feasible, escapes, stated and found over-reach, excess volume."""
+    found = "none" if m["max_reach_found_m"] is None else f"{m['max_reach_found_m']:.4f}"
+    excess = f"{m['volume_map_in_box_m3'] / m['volume_true_m3'] - 1:+.1%}" if m["volume_true_m3"] else "-"
+    return (f"{m['non_feasible']:,}", str(sum(m["outside"].values()) + m["outside_E"]), f"{m['stated_over_reach_m']:.4f}", found, excess)
+
+
+def markdown_rows(rows: list) -> list[str]:
+    """One README table row per audited map set (experiments/README.md's columns)."""
+    lines = []
+    for r in rows:
+        for command in ("evaluate", "export"):
+            entry = r.get(command)
+            if entry is None or "failed" in entry:
+                continue
+            columns = zip(*(_cell(m) for m in entry["maps"].values()))
+            kind = f"{r['cables']}, {'range' if len(r['f_z']) > 1 else 'one f_z'}, {'rod' if r['rod'] else 'no rod'}"
+            lines.append(f"| {r['scene']} | {command} | {kind} | {sum(entry['samples'].values()):,} | "
+                         + " | ".join(" / ".join(column) for column in columns) + " |")
+    return lines
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--kinds", nargs="*", default=["lab", *KINDS], help=f"lab and any of {', '.join(KINDS)}")
@@ -315,6 +337,7 @@ def main(argv=None) -> int:
         for c in ("evaluate", "export"):
             if c in r and "failed" not in r[c]:
                 per_kind[f"{r['kind']} {c}"] = per_kind.get(f"{r['kind']} {c}", 0) + sum(r[c]["samples"].values())
+    print("\n".join(markdown_rows(rows)), flush=True)
     print("points per kind: " + ", ".join(f"{k} {v:,}" for k, v in per_kind.items()), flush=True)
     return 1 if escapes or failed else 0
 
