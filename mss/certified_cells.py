@@ -125,10 +125,26 @@ NEIGHBOURS = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k i
 
 
 def farthest_corner(low: np.ndarray, high: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """(K,) [m] the largest distance from boxes [low, high] (K, 3) to points (K, 3): how far any
-    point of a box may lie from that point (NaN points: inf)."""
+    """(...) [m] the largest distance from boxes [low, high] (..., 3) to points (..., 3)
+    (broadcast): how far any point of a box may lie from that point (NaN points: inf)."""
     reach = np.maximum(np.abs(points - low), np.abs(points - high))
-    return np.nan_to_num(np.sqrt((reach * reach).sum(axis=1)), nan=np.inf)
+    return np.nan_to_num(np.sqrt((reach * reach).sum(axis=-1)), nan=np.inf)
+
+
+PROBE_SPOTS = np.concatenate([[[0.5, 0.5, 0.5]], CHILD_OFFSETS]).astype(float)  # a cell's centre and corners (cell units)
+BOUND_PARTS = 4  # parts per axis of a far cell in `parted_bound`
+PARTED_CANDIDATES = 12  # of a far cell's candidate witnesses, the nearest this many go into `parted_bound`
+PART_OFFSETS = np.stack(np.meshgrid(*[np.arange(BOUND_PARTS)] * 3, indexing="ij"), axis=-1).reshape(-1, 3) / BOUND_PARTS
+
+
+def parted_bound(low: np.ndarray, size: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+    """(K,) [m] how far any point of boxes [low, low + size] (K, 3) may lie from the nearest of
+    its candidate points (K, W, 3) (NaN: none): the box in BOUND_PARTS^3 parts, each bounded by
+    its own nearest candidate's farthest corner, the largest of those. Never less than the true
+    largest distance, and never more than one candidate's farthest corner from the whole box."""
+    part_low = low[:, None, :] + PART_OFFSETS[None] * size  # (K, P, 3)
+    reach = farthest_corner(part_low[:, :, None], (part_low + size / BOUND_PARTS)[:, :, None], candidates[:, None])
+    return reach.min(axis=2).max(axis=1)
 
 
 def witness_bounds(lattice: CellLattice, cells: np.ndarray, witness: np.ndarray, probe=None) -> np.ndarray:
@@ -137,8 +153,10 @@ def witness_bounds(lattice: CellLattice, cells: np.ndarray, witness: np.ndarray,
 
     Such a cell is within its farthest-corner distance of a witness: the centre of a neighbouring
     witness cell (the 26 neighbours, face neighbours first: within about one cell diagonal) or,
-    if that is more than a diagonal, the point `probe(centres)` (K, 3) [m] found and verified in
-    the set (NaN if none; it may lie outside the box). inf if a cell has neither.
+    if that is more than a diagonal, the nearest of the neighbouring witness centres and the
+    points `probe(points)` (K, 3) [m] found and verified in the set near the cell's centre and
+    corners (NaN if none; they may lie outside the box), and if that is still more than a
+    diagonal, `parted_bound` over the PARTED_CANDIDATES nearest of those. inf if a cell has none.
     """
     size = lattice.finest_size
     bound = np.full(len(cells), np.inf)
@@ -156,7 +174,19 @@ def witness_bounds(lattice: CellLattice, cells: np.ndarray, witness: np.ndarray,
     far = np.flatnonzero(bound > lattice.finest_diagonal)
     if probe is not None and len(far):
         low = lattice.box_min + cells[far] * size
-        bound[far] = np.minimum(bound[far], farthest_corner(low, low + size, probe(low + size / 2)))
+        neighbours = cells[far][:, None, :] + NEIGHBOURS[None]  # (F, 26, 3)
+        inside = ((neighbours >= 0) & (neighbours < shape)).all(axis=2)
+        known = np.zeros(inside.shape, dtype=bool)
+        known[inside] = witness[tuple(neighbours[inside].T)]
+        centres = np.where(known[:, :, None], lattice.box_min + (neighbours + 0.5) * size, np.nan)
+        probed = probe((low[:, None, :] + PROBE_SPOTS[None] * size).reshape(-1, 3)).reshape(len(far), -1, 3)
+        candidates = np.concatenate([centres, probed], axis=1)
+        reach = farthest_corner(low[:, None, :], (low + size)[:, None, :], candidates)
+        bound[far] = np.minimum(bound[far], reach.min(axis=1))
+        still = np.flatnonzero(reach.min(axis=1) > lattice.finest_diagonal)  # only these are worth the parts
+        nearest = np.argpartition(reach[still], PARTED_CANDIDATES - 1, axis=1)[:, :PARTED_CANDIDATES]
+        chosen = np.take_along_axis(candidates[still], nearest[:, :, None], axis=1)
+        bound[far[still]] = np.minimum(bound[far[still]], parted_bound(low[still], size, chosen))
     return bound
 
 

@@ -46,19 +46,24 @@ def _bad_patterns() -> np.ndarray:
 
 def _exposed_faces(padded: np.ndarray):
     """Per axis and sign (+1 entering the solid going +axis, -1 leaving): the lattice
-    coordinates (K, 3) of each exposed face's lowest corner, of a padded solid."""
+    coordinates (K, 3) of each exposed face's lowest corner, of a padded solid.
+
+    On the flat (C-order) array a step along an axis is a shift by its stride; the zero padding
+    makes the shifts that wrap from one row to the next compare two empty cells."""
+    flat = padded.reshape(-1)
+    strides = np.cumprod((padded.shape[1:] + (1,))[::-1])[::-1]
     faces = []
     for axis, u, v in _FACE_AXES:
-        ahead = [slice(None)] * 3
-        behind = [slice(None)] * 3
-        ahead[axis], behind[axis] = slice(1, None), slice(None, -1)
-        change = padded[tuple(ahead)] != padded[tuple(behind)]  # C-contiguous: nonzero is fast
-        index = np.stack(np.nonzero(change), axis=1)
-        entering = padded[tuple(ahead)][tuple(index.T)]
-        index[:, axis] += 1
-        for sign in (1, -1):
-            faces.append((axis, u, v, sign, index[entering == (sign == 1)]))
+        step = int(strides[axis])
+        ahead, behind = flat[step:], flat[:-step]
+        for sign, change in ((1, ahead > behind), (-1, behind > ahead)):
+            faces.append((axis, u, v, sign, _coordinates(np.flatnonzero(change) + step, padded.shape)))
     return faces
+
+
+def _coordinates(flat_index: np.ndarray, shape) -> np.ndarray:
+    """(K, 3) int64 coordinates of flat C-order indices into `shape`."""
+    return np.stack(np.unravel_index(flat_index, shape), axis=1).astype(np.int64, copy=False)
 
 
 _BLOCK_NEIGHBOURS = np.array([[b ^ 1, b ^ 2, b ^ 4] for b in range(8)])  # the block's cells sharing a face with cell b
@@ -109,17 +114,16 @@ def _distinct(index: np.ndarray, shape) -> np.ndarray:
 
 
 def _surface_vertices(padded: np.ndarray) -> np.ndarray:
-    """(V, 3) distinct lattice vertices of the exposed faces of a padded solid."""
-    shape = tuple(np.array(padded.shape) + 1)
-    marked = np.zeros(shape, dtype=bool)  # a dense mark is much faster than np.unique here
-    for _, u, v, _, corner in _exposed_faces(padded):
-        for du in (0, 1):
-            for dv in (0, 1):
-                shifted = corner.copy()
-                shifted[:, u] += du
-                shifted[:, v] += dv
-                marked[tuple(shifted.T)] = True
-    return np.stack(np.nonzero(marked), axis=1)
+    """(V, 3) distinct lattice vertices of the exposed faces of a padded solid: those whose eight
+    cells are neither all empty nor all kept (a few dense passes, separable along the axes)."""
+    anywhere, everywhere = padded, padded
+    for axis in range(3):
+        low, high = [slice(None)] * 3, [slice(None)] * 3
+        low[axis], high[axis] = slice(None, -1), slice(1, None)
+        anywhere = anywhere[tuple(low)] | anywhere[tuple(high)]
+        everywhere = everywhere[tuple(low)] & everywhere[tuple(high)]
+    mixed = anywhere > everywhere  # vertex (i, j, k) of the padded lattice at [i - 1, j - 1, k - 1]
+    return _coordinates(np.flatnonzero(mixed), mixed.shape) + 1
 
 
 def _rectangles(plane_axis: int, u: int, v: int, corner: np.ndarray) -> np.ndarray:

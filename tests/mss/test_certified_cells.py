@@ -1,0 +1,25 @@
+"""The over-reach bounds of certified cells (mss.certified_cells) against brute force: a box's
+bound is never less than how far its farthest sampled point lies from the nearest candidate."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mss.certified_cells import farthest_corner, parted_bound
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), count=st.integers(1, 12))
+def test_parted_bound_holds_every_point_and_beats_one_candidate(seed, count):
+    rng = np.random.default_rng(seed)
+    low = rng.uniform(-1, 1, (4, 3))
+    size = rng.uniform(0.01, 0.05, 3)
+    candidates = low[:, None, :] + rng.uniform(-2, 3, (4, count, 3)) * size
+    candidates[rng.random((4, count)) < 0.3] = np.nan  # no witness there
+    bound = parted_bound(low, size, candidates)
+    samples = low[:, None, :] + rng.random((4, 4000, 3)) * size  # inside and on the faces
+    samples[:, :8] = low[:, None, :] + np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)]) * size
+    nearest = np.nan_to_num(np.linalg.norm(samples[:, :, None] - candidates[:, None], axis=3), nan=np.inf).min(axis=2)
+    assert (nearest.max(axis=1) <= bound + 1e-12).all()
+    whole = farthest_corner(low[:, None, :], (low + size)[:, None, :], candidates).min(axis=1)
+    assert (bound <= whole + 1e-12).all()
