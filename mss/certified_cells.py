@@ -77,6 +77,7 @@ class Subdivision(NamedTuple):
     witness: np.ndarray  # dense bool: kept cells known to have their centre in the set
     open_cells: np.ndarray  # (K, 3) int: the kept finest cells that are no witness
     stats: dict  # cells looked at per level, "kept_finest" and "full" counts
+    bounds: np.ndarray | None = None  # (K,) [m] `witness_bounds` of the open cells, once known
 
 
 def certified_cells(lattice: CellLattice, classify: Classifier, context=None) -> Subdivision:
@@ -190,10 +191,12 @@ def witness_bounds(lattice: CellLattice, cells: np.ndarray, witness: np.ndarray,
     return bound
 
 
-def over_reach(lattice: CellLattice, open_cells: np.ndarray, witness: np.ndarray, probe=None) -> float:
+def over_reach(lattice: CellLattice, cells: Subdivision, probe=None) -> float:
     """[m] an upper bound on how far a point of a set of kept cells lies from the set: half a
-    diagonal for a cell whose centre is a witness, `witness_bounds` for the `open_cells`."""
-    return float(max(witness_bounds(lattice, open_cells, witness, probe).max(initial=0.0), lattice.finest_diagonal / 2))
+    diagonal for a cell whose centre is a witness, `witness_bounds` for the open cells (their
+    `bounds` when known)."""
+    bounds = cells.bounds if cells.bounds is not None else witness_bounds(lattice, cells.open_cells, cells.witness, probe)
+    return float(max(bounds.max(initial=0.0), lattice.finest_diagonal / 2))
 
 
 LOOK_AGAIN_DEPTHS = (1, 2, 3)  # a loose cell is looked at again in 2^depth parts per axis
@@ -202,7 +205,8 @@ LOOK_AGAIN_DEPTHS = (1, 2, 3)  # a loose cell is looked at again in 2^depth part
 def drop_loose_cells(lattice: CellLattice, cells: Subdivision, classify: Classifier, limit: float, probe=None) -> Subdivision:
     """Look again at the open cells whose `witness_bounds` exceed `limit` [m]: a cell whose
     parts (8, then 64, then 512) the classifier proves all FREE is dropped (from `kept` in place, and from
-    the open cells). Returns the subdivision without them, "dropped" counted in its statistics."""
+    the open cells). Returns the subdivision without them, with the open cells' `bounds`, "dropped"
+    counted in its statistics."""
     bound = witness_bounds(lattice, cells.open_cells, cells.witness, probe)
     loose = np.flatnonzero(bound > limit)
     size = lattice.finest_size
@@ -220,7 +224,7 @@ def drop_loose_cells(lattice: CellLattice, cells: Subdivision, classify: Classif
     dropped = np.concatenate(dropped) if dropped else np.zeros(0, dtype=np.int64)
     cells.kept[tuple(cells.open_cells[dropped].T)] = False
     stats = dict(cells.stats, dropped=len(dropped))
-    return Subdivision(cells.kept, cells.witness, np.delete(cells.open_cells, dropped, axis=0), stats)
+    return Subdivision(cells.kept, cells.witness, np.delete(cells.open_cells, dropped, axis=0), stats, np.delete(bound, dropped))
 
 
 def _fill(kept: np.ndarray, index: np.ndarray, block: int) -> None:

@@ -130,14 +130,14 @@ def safe_maps(scene, cell_diagonal: float = DEFAULT_CELL_DIAGONAL) -> SafeMaps:
     reach = {}  # the cell maps' over-reach first, then the meshes' (summary.json's order)
     for condition, (kept, probe) in cells.items():
         if condition.map_stem:
-            reach[condition.set_name] = over_reach(lattice, kept.open_cells, kept.witness, probe) if kept.kept.any() else 0.0
+            reach[condition.set_name] = over_reach(lattice, kept, probe) if kept.kept.any() else 0.0
     for condition, bound in solids.items():
         if condition.map_stem:
             reach[condition.set_name] = bound.reach
     probes = [probe for _, probe in cells.values()]
     probe = lambda points: _nearest(points, [p(points) for p in probes])  # noqa: E731
     union = _union_of(lattice, {condition: kept for condition, (kept, _) in cells.items()}, probe)
-    union_reach = over_reach(lattice, union.open_cells, union.witness, probe) if union is not None and union.kept.any() else 0.0
+    union_reach = over_reach(lattice, union, probe) if union is not None and union.kept.any() else 0.0
     reach["infeasible"] = max([union_reach, *(bound.reach for bound in solids.values())])
     mapped = {condition: kept for condition, (kept, _) in cells.items() if condition.map_stem}
     del cells  # the other conditions' cells are in the union now (each is a dense lattice)
@@ -175,18 +175,28 @@ def _map_cells(lattice: CellLattice, classify, probe, fill: bool = True) -> Subd
     if not fill:
         return cells
     added = fill_non_manifold(cells.kept, lambda added: witness_bounds(lattice, added, cells.witness, probe))
-    return cells._replace(open_cells=np.concatenate([cells.open_cells, added]))
+    bounds = np.concatenate([cells.bounds, witness_bounds(lattice, added, cells.witness, probe)])
+    return cells._replace(open_cells=np.concatenate([cells.open_cells, added]), bounds=bounds)
 
 
 def _union(lattice: CellLattice, parts: list, probe) -> Subdivision:
-    """The cells of any of `parts` (filled to a manifold); open where none has a witness."""
+    """The cells of any of `parts` (filled to a manifold); open where none has a witness.
+
+    An open cell's bound is the smallest of its parts' (a part's witnesses lie in the union),
+    looked at again with every part's witnesses and `probe` where that exceeds a cell diagonal."""
     kept = functools.reduce(np.logical_or, [part.kept for part in parts])
     witness = functools.reduce(np.logical_or, [part.witness for part in parts])
-    cells = np.concatenate([part.open_cells for part in parts])
-    cells = cells[~witness[tuple(cells.T)]]
-    cells = np.stack(np.unravel_index(np.unique(np.ravel_multi_index(cells.T, kept.shape)), kept.shape), axis=1)
+    ids = np.concatenate([np.ravel_multi_index(part.open_cells.T, kept.shape) for part in parts])
+    bounds = np.concatenate([part.bounds for part in parts])
+    order = np.lexsort((bounds, ids))  # per cell its smallest bound first
+    ids, bounds = ids[order], bounds[order]
+    first = np.append(True, ids[1:] != ids[:-1]) & ~witness.reshape(-1)[ids]
+    cells, bounds = np.stack(np.unravel_index(ids[first], kept.shape), axis=1), bounds[first]
+    loose = np.flatnonzero(bounds > lattice.finest_diagonal)
+    bounds[loose] = np.minimum(bounds[loose], witness_bounds(lattice, cells[loose], witness, probe))
     added = fill_non_manifold(kept, lambda added: witness_bounds(lattice, added, witness, probe))
-    return Subdivision(kept, witness, np.concatenate([cells, added]), {})
+    bounds = np.concatenate([bounds, witness_bounds(lattice, added, witness, probe)])
+    return Subdivision(kept, witness, np.concatenate([cells, added]), {}, bounds)
 
 
 def _nearest(points: np.ndarray, witnesses: list) -> np.ndarray:
