@@ -46,24 +46,45 @@ def _bad_patterns() -> np.ndarray:
 
 def _exposed_faces(padded: np.ndarray):
     """Per axis and sign (+1 entering the solid going +axis, -1 leaving): the lattice
-    coordinates (K, 3) of each exposed face's lowest corner, of a padded solid.
-
-    On the flat (C-order) array a step along an axis is a shift by its stride; the zero padding
-    makes the shifts that wrap from one row to the next compare two empty cells."""
-    flat = padded.reshape(-1)
-    strides = np.cumprod((padded.shape[1:] + (1,))[::-1])[::-1]
+    coordinates (K, 3) of each exposed face's lowest corner, of a padded solid (on its bits
+    packed along z, `_packed`)."""
+    packed = _packed(padded)
+    ahead_z = _shift_z(packed)
     faces = []
     for axis, u, v in _FACE_AXES:
-        step = int(strides[axis])
-        ahead, behind = flat[step:], flat[:-step]
-        for sign, change in ((1, ahead > behind), (-1, behind > ahead)):
-            faces.append((axis, u, v, sign, _coordinates(np.flatnonzero(change) + step, padded.shape)))
+        if axis == 2:
+            ahead, behind = ahead_z, packed
+        else:
+            low, high = [slice(None)] * 3, [slice(None)] * 3
+            low[axis], high[axis] = slice(None, -1), slice(1, None)
+            ahead, behind = packed[tuple(high)], packed[tuple(low)]
+        for sign, change in ((1, ahead & ~behind), (-1, behind & ~ahead)):
+            corner = _set_bits(change)
+            corner[:, axis] += 1
+            faces.append((axis, u, v, sign, corner))
     return faces
 
 
-def _coordinates(flat_index: np.ndarray, shape) -> np.ndarray:
-    """(K, 3) int64 coordinates of flat C-order indices into `shape`."""
-    return np.stack(np.unravel_index(flat_index, shape), axis=1).astype(np.int64, copy=False)
+def _packed(padded: np.ndarray) -> np.ndarray:
+    """The solid's cells as bits packed along z (8 per byte, the first in the highest bit):
+    eight times less memory to pass over than one byte per cell."""
+    return np.packbits(padded, axis=2)
+
+
+def _shift_z(packed: np.ndarray) -> np.ndarray:
+    """Packed bits one step along z: bit z of the result is bit z + 1 of `packed` (0 past the end)."""
+    shifted = packed << 1
+    shifted[..., :-1] |= packed[..., 1:] >> 7
+    return shifted
+
+
+def _set_bits(packed: np.ndarray) -> np.ndarray:
+    """(K, 3) int64 coordinates, in C order, of the set bits of an array packed along z."""
+    flat = packed.reshape(-1)
+    where = np.flatnonzero(flat)
+    byte, bit = np.nonzero(np.unpackbits(flat[where][:, None], axis=1))
+    x, y, z_byte = np.unravel_index(where[byte], packed.shape)
+    return np.stack([x, y, 8 * z_byte + bit], axis=1).astype(np.int64, copy=False)
 
 
 _BLOCK_NEIGHBOURS = np.array([[b ^ 1, b ^ 2, b ^ 4] for b in range(8)])  # the block's cells sharing a face with cell b
@@ -82,10 +103,13 @@ def fill_non_manifold(kept: np.ndarray, cost=None) -> np.ndarray:
     shape = np.array(kept.shape)
     padded = np.pad(kept, 1)
     vertices = _surface_vertices(padded)  # padded lattice coordinates
+    flat = padded.reshape(-1).view(np.uint8)  # gathers by flat index: much faster than by coordinates
+    corner_steps = np.ravel_multi_index(CORNERS.T, padded.shape)
     for _ in range(MAX_FILL_ROUNDS):
+        lowest = np.ravel_multi_index((vertices - 1).T, padded.shape)  # the block's first cell
         pattern = np.zeros(len(vertices), dtype=np.uint8)
-        for bit, corner in enumerate(CORNERS):
-            pattern |= padded[tuple((vertices - 1 + corner).T)].astype(np.uint8) << bit
+        for bit, step in enumerate(corner_steps):
+            pattern |= flat[lowest + step] << bit
         where = vertices[bad[pattern]]
         if len(where) == 0:
             return np.concatenate(added) if added else np.zeros((0, 3), dtype=np.int64)
@@ -115,15 +139,16 @@ def _distinct(index: np.ndarray, shape) -> np.ndarray:
 
 def _surface_vertices(padded: np.ndarray) -> np.ndarray:
     """(V, 3) distinct lattice vertices of the exposed faces of a padded solid: those whose eight
-    cells are neither all empty nor all kept (a few dense passes, separable along the axes)."""
-    anywhere, everywhere = padded, padded
-    for axis in range(3):
+    cells are neither all empty nor all kept (separable passes along the axes, on packed bits)."""
+    packed = _packed(padded)
+    ahead = _shift_z(packed)
+    anywhere, everywhere = packed | ahead, packed & ahead
+    for axis in (0, 1):
         low, high = [slice(None)] * 3, [slice(None)] * 3
         low[axis], high[axis] = slice(None, -1), slice(1, None)
         anywhere = anywhere[tuple(low)] | anywhere[tuple(high)]
         everywhere = everywhere[tuple(low)] & everywhere[tuple(high)]
-    mixed = anywhere > everywhere  # vertex (i, j, k) of the padded lattice at [i - 1, j - 1, k - 1]
-    return _coordinates(np.flatnonzero(mixed), mixed.shape) + 1
+    return _set_bits(anywhere & ~everywhere) + 1  # bit (i, j, k): vertex (i + 1, j + 1, k + 1)
 
 
 def _rectangles(plane_axis: int, u: int, v: int, corner: np.ndarray) -> np.ndarray:

@@ -151,7 +151,8 @@ def test_subdivision_keeps_what_the_classifier_cannot_rule_out():
         distance = np.linalg.norm(centres - centre, axis=1) - radius
         return np.where(distance > reach, FREE, np.where(distance < -reach, FULL, UNSURE)).astype(np.int8), context
 
-    kept, witness, open_cells, stats = certified_cells(lattice, ball)
+    cells = certified_cells(lattice, ball)
+    kept, stats = cells.kept, cells.stats
     centres = (np.argwhere(np.ones(kept.shape)) + 0.5) * lattice.finest_size
     inside = np.linalg.norm(centres - centre, axis=1) <= radius
     assert kept.reshape(-1)[inside].all()
