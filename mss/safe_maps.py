@@ -22,10 +22,11 @@ position of the workspace box lies on a map's surface):
 
 Over-reach: a point of a map lies at most `over_reach[key]` from a non-feasible position of its
 kind, measured on the kept cells (`mss.certified_cells.over_reach`: the farthest corner of each
-kept cell from a position proven non-feasible, its own centre, a neighbour's or a probe's). Kept
-cells farther than a cell diagonal from every witness are looked at again in parts and dropped
-when every part is proven feasible, so on the scenes tried the force map's over-reach is the
-finest cell's diagonal (at most DEFAULT_CELL_DIAGONAL, 2 cm).
+kept cell from a position proven non-feasible, its own centre, a neighbour's or a probe's; a far
+cell in parts). Kept cells farther than a cell diagonal from every witness are looked at again in
+parts and dropped when every part is proven feasible, so on the scenes tried the over-reach of the
+force map and of the union's cells is the finest cell's diagonal (at most DEFAULT_CELL_DIAGONAL,
+2 cm). Each cell map's bounds are computed once (`Subdivision.bounds`) and the union reuses them.
 """
 
 import functools
