@@ -163,15 +163,18 @@ def witness_bounds(lattice: CellLattice, cells: np.ndarray, witness: np.ndarray,
     bound = np.full(len(cells), np.inf)
     offsets = NEIGHBOURS[np.argsort(np.linalg.norm((np.abs(NEIGHBOURS) + 0.5) * size, axis=1), kind="stable")]
     shape = np.array(witness.shape)
+    flat, ids = witness.reshape(-1), np.ravel_multi_index(cells.T, shape)  # gathers by flat index: faster
+    strides = np.array([shape[1] * shape[2], shape[2], 1])
+    open_rows = np.arange(len(cells))
     for offset in offsets:
-        open_rows = np.flatnonzero(~np.isfinite(bound))
-        if len(open_rows) == 0:
-            break
         neighbours = cells[open_rows] + offset
         inside = ((neighbours >= 0) & (neighbours < shape)).all(axis=1)
         hit = np.zeros(len(neighbours), dtype=bool)
-        hit[inside] = witness[tuple(neighbours[inside].T)]
+        hit[inside] = flat[ids[open_rows[inside]] + int(offset @ strides)]
         bound[open_rows[hit]] = np.linalg.norm((np.abs(offset) + 0.5) * size)
+        open_rows = open_rows[~hit]
+        if len(open_rows) == 0:
+            break
     far = np.flatnonzero(bound > lattice.finest_diagonal)
     if probe is not None and len(far):
         low = lattice.box_min + cells[far] * size

@@ -161,20 +161,21 @@ def _infeasible_radius(u, lengths, f_min, f_max, f_z, pair):
     return _smallest_root(c0, c1, c2) * (1 - 1e-9)
 
 
-def force_radii(mss, points, infeasible: bool = True) -> ForceRadii:
+def force_radii(mss, points, infeasible: bool = True, feasible: bool = True) -> ForceRadii:
     """Margins and certified radii (`ForceRadii`) at D positions `points` (N, 3) [m] of `mss`;
-    without `infeasible` the infeasible radius is left 0 (not computed)."""
+    without `infeasible` the infeasible radius is left 0 (not computed), without `feasible` the
+    feasible radius and the gradient (the costly part where the margin is >= 0)."""
     points = np.atleast_2d(np.asarray(points, float))
     n = len(points)
     result = ForceRadii(np.empty(n), np.empty(n), np.empty(n), np.empty((n, 3)))
     for start in range(0, n, POINTS_PER_BLOCK):  # blocks whose (m, block) arrays stay in cache
         block = slice(start, start + POINTS_PER_BLOCK)
-        for whole, part in zip(result, _block_radii(mss, points[block], infeasible)):
+        for whole, part in zip(result, _block_radii(mss, points[block], infeasible, feasible)):
             whole[block] = part
     return result
 
 
-def _block_radii(mss, points, with_infeasible: bool) -> ForceRadii:
+def _block_radii(mss, points, with_infeasible: bool, with_feasible: bool = True) -> ForceRadii:
     lengths, directions = cables(mss.pulley_positions, points)
     f_min, f_max = map(float, mss.tension_limits)
     forces = sorted(set(mss.suspension_force_range))
@@ -183,11 +184,12 @@ def _block_radii(mss, points, with_infeasible: bool) -> ForceRadii:
     reach = lengths.min(axis=1) / 2
     closed &= reach > 0
     margin = np.where(closed, margins.min(axis=0), np.nan)
-    feasible, infeasible, gradient = np.where(margin >= 0, reach, 0.0), np.zeros(n), np.zeros((3, n))
+    feasible = np.where(margin >= 0, reach, 0.0) if with_feasible else np.zeros(n)
+    infeasible, gradient = np.zeros(n), np.zeros((3, n))
     worse = margins.argmin(axis=0)
     u, l_t = np.ascontiguousarray(directions.transpose(2, 1, 0)), np.ascontiguousarray(lengths.T)  # (3, m, N): sums over m stay fast
     for k, (end, pair, f_z) in enumerate(zip(margins, pairs, forces)):
-        rows = np.flatnonzero(margin >= 0)
+        rows = np.flatnonzero((margin >= 0) & with_feasible)
         radius, grad = _feasible_radius(u[:, :, rows], l_t[:, rows], f_min, f_max, f_z, end[rows], pair[rows])
         feasible[rows] = np.minimum(feasible[rows], radius)
         gradient[:, rows] = np.where(worse[rows] == k, grad, gradient[:, rows])

@@ -7,7 +7,8 @@ Force. `mss.force_certificate.force_radii` gives each centre a ball proven force
 one proven force-infeasible: a cell of half diagonal h is FREE when the first radius is >= h,
 FULL when the second is; a cell whose centre is infeasible is UNSURE_IN, and CHILDREN_IN when
 the infeasible ball also holds its children's centres (h / 2 away), so that the finest children
-are kept as witnesses without a look of their own. Witnesses for the over-reach bound come from
+are kept as witnesses without a look of their own; a child of an infeasible centre (its corner)
+cannot be FREE, so its feasible radius is not computed. Witnesses for the over-reach bound come from
 `probe_witnesses`: along the margin's gradient, at multiples of its linear estimate of the
 distance to W_f.
 
@@ -19,7 +20,7 @@ import numpy as np
 
 from .certified_cells import CHILDREN_IN, FREE, FULL, UNSURE, UNSURE_IN
 from .conditions import MARGIN_TOLERANCE
-from .force_certificate import force_radii
+from .force_certificate import ForceRadii, force_radii
 from .kinematics import ON_PULLEY_TOLERANCE, cables
 from .tension import tension_margin
 
@@ -83,7 +84,9 @@ def length_witnesses(mss, points) -> np.ndarray:
 class ForceCells:
     """W_f classifier of a scene's MSS: `classify(centres, half, context)`. Cells of half
     diagonal `finest_reach` [m] or less are kept whether FULL or UNSURE_IN, so their infeasible
-    radius is not computed."""
+    radius is not computed. The context (K, 1) says whether the parent's centre (a corner of
+    each of its children) is force-infeasible: such a child cannot be FREE, so its feasible
+    radius is not computed either (None: not known, as for the root cells)."""
 
     def __init__(self, mss, finest_reach: float = 0.0):
         self.mss = mss
@@ -91,12 +94,25 @@ class ForceCells:
 
     def classify(self, centres: np.ndarray, half: np.ndarray, context):
         reach = float(np.linalg.norm(half))
-        radii = force_radii(self.mss, centres, infeasible=reach > self.finest_reach * (1 + 1e-9))
+        infeasible = reach > self.finest_reach * (1 + 1e-9)
+        corner_in = np.zeros(len(centres), dtype=bool) if context is None else context[:, 0]
+        radii = _radii(self.mss, centres, corner_in, infeasible)
         centre_in = radii.margin < -MARGIN_TOLERANCE
         status = np.where(radii.feasible_radius >= reach, FREE, np.where(radii.infeasible_radius >= reach, FULL, UNSURE))
         status[(status == UNSURE) & centre_in] = UNSURE_IN
         status[(status == UNSURE_IN) & (radii.infeasible_radius >= reach / 2)] = CHILDREN_IN
-        return status.astype(np.int8), context
+        return status.astype(np.int8), centre_in[:, None]
+
+
+def _radii(mss, centres: np.ndarray, corner_in: np.ndarray, infeasible: bool) -> ForceRadii:
+    """`force_radii` at the centres, without the feasible radius where `corner_in` (N,)."""
+    if not corner_in.any():
+        return force_radii(mss, centres, infeasible)
+    radii = ForceRadii(np.empty(len(centres)), np.empty(len(centres)), np.empty(len(centres)), np.empty((len(centres), 3)))
+    for rows, feasible in ((np.flatnonzero(corner_in), False), (np.flatnonzero(~corner_in), True)):
+        for whole, part in zip(radii, force_radii(mss, centres[rows], infeasible, feasible)):
+            whole[rows] = part
+    return radii
 
 
 class LengthCells:

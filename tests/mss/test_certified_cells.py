@@ -1,11 +1,14 @@
-"""The over-reach bounds of certified cells (mss.certified_cells) against brute force: a box's
-bound is never less than how far its farthest sampled point lies from the nearest candidate."""
+"""Certified cells (mss.certified_cells): the over-reach bounds against brute force (a box's
+bound is never less than how far its farthest sampled point lies from the nearest candidate),
+and the force classifier's shortcuts against the classifier without them."""
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from mss.certified_cells import farthest_corner, parted_bound
+from mss.certified_cells import cell_lattice, certified_cells, farthest_corner, parted_bound
+from mss.safe_force import ForceCells
+from tests.mss.test_force_certificate import random_mss
 
 
 @settings(max_examples=60, deadline=None)
@@ -23,3 +26,19 @@ def test_parted_bound_holds_every_point_and_beats_one_candidate(seed, count):
     assert (nearest.max(axis=1) <= bound + 1e-12).all()
     whole = farthest_corner(low[:, None, :], (low + size)[:, None, :], candidates).min(axis=1)
     assert (bound <= whole + 1e-12).all()
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 10_000), count=st.integers(3, 6), force_range=st.booleans())
+def test_force_cells_skip_only_verdicts_that_cannot_hold(seed, count, force_range):
+    """ForceCells leaves out the feasible radius of children of an infeasible centre: the same
+    cells as the classifier told nothing of the parents (the reference)."""
+    mss = random_mss(seed, count, force_range)
+    lattice = cell_lattice((-1.5, -1.5, 0.5), (1.5, 1.5, 2.3), 0.1)
+    cells = ForceCells(mss, lattice.finest_diagonal / 2)
+    fast = certified_cells(lattice, cells.classify)
+    reference = certified_cells(lattice, lambda centres, half, context: (cells.classify(centres, half, None)[0], None))
+    assume(not fast.kept.all())
+    assert fast.kept.any() and fast.stats["cells"][-1] > 0
+    for name in ("kept", "witness", "open_cells"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(reference, name))
