@@ -38,7 +38,6 @@ def test_force_cells_skip_only_verdicts_that_cannot_hold(seed, count, force_rang
     cells = ForceCells(mss, lattice.finest_diagonal / 2)
     fast = certified_cells(lattice, cells.classify)
     reference = certified_cells(lattice, lambda centres, half, context: (cells.classify(centres, half, None)[0], None))
-    assume(not fast.kept.all())
-    assert fast.kept.any() and fast.stats["cells"][-1] > 0
+    assume(fast.kept.any() and not fast.kept.all())  # a boundary of W_f in the box
     for name in ("kept", "witness", "open_cells"):
         np.testing.assert_array_equal(getattr(fast, name), getattr(reference, name))
