@@ -130,4 +130,16 @@ def odd(folder: Path, seed: int) -> Path:
     return _write(folder, f"odd-{seed}", mss, obstacles, meshes={"inverted.ply": block})
 
 
-KINDS = {"torus": torus, "channel": channel, "mixed": mixed, "boundary": boundary, "odd": odd}
+def singular(folder: Path, seed: int) -> Path:
+    """3 pulleys at one height inside the box's z range (a plane of D where the cables are coplanar
+    and no distribution exists), an f_z range, a tilted box."""
+    rng = np.random.default_rng(seed)
+    mss = _mss(rng, 3, True, False)
+    height = float(rng.uniform(1.4, 1.6))
+    for pulley in mss["pulleys"]:
+        pulley["position"][2] = height
+    obstacles = [{"name": "crate", "box": [0.4, 0.3, 0.5], "pose": _pose(rng, rng.uniform([0.5, 0.5, 0.6], [1.5, 1.5, 1.0]), tilt=0.6)}]
+    return _write(folder, f"singular-{seed}", mss, obstacles)
+
+
+KINDS = {"torus": torus, "channel": channel, "mixed": mixed, "boundary": boundary, "odd": odd, "singular": singular}

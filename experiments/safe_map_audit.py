@@ -6,7 +6,7 @@ box's faces, millimetre and huge obstacles) this runs `mss-layout evaluate SCENE
 (`--export-seeds`) `optimise` for two candidates then `export RUN --out DIR`, both with their default
 maps, loads the six STL files with trimesh and samples D:
 
-- uniformly in the workspace box;
+- uniformly in the workspace box, and on its faces (a tenth as many);
 - near each D map's surface (surface points moved along the normal by 0.1 mm to 2 cm, log-uniform,
   either way);
 - near each obstacle (its bounding box grown by 5 cm) and in its cable shadows (a point within 1 cm
@@ -78,6 +78,10 @@ def sample_points(scene, maps: dict, count_uniform: int, count_near: int, rng) -
     low, high = scene.box_min, scene.box_max
     inside_box = lambda p: p[((p >= low) & (p <= high)).all(axis=1)]  # noqa: E731
     sets = {"uniform": low + rng.random((count_uniform, 3)) * (high - low)}
+    on_faces = low + rng.random((count_uniform // 10, 3)) * (high - low)  # on the box's faces, where the maps are clipped
+    axis = rng.integers(3, size=len(on_faces))
+    on_faces[np.arange(len(on_faces)), axis] = np.where(rng.random(len(on_faces)) < 0.5, low[axis], high[axis])
+    sets["box_faces"] = on_faces
     per_map = count_near // 2 // len(MAPS)
     near = []
     for stem in MAPS:
@@ -223,7 +227,10 @@ def audit_maps(scene_path: Path, out: Path, args, rng) -> dict:
     ref_masks = {"collision_infeasible": ~reference.collision_free, "force_infeasible": ~reference.force_feasible, "infeasible": ~reference.feasible}
     box_volume = float(np.prod(scene.box_max - scene.box_min))
     uniform = labels == "uniform"
-    result = {"samples": {name: len(p) for name, p in sets.items()}, "maps": {}}
+    closed = lambda mesh: bool(len(mesh.faces) == 0 or (mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0))  # noqa: E731
+    headers = {stem: (out / f"{stem}.stl").read_bytes()[:80].decode("ascii", "replace").strip() for stem in MAPS}
+    result = {"samples": {name: len(p) for name, p in sets.items()}, "maps": {},
+              "closed": all(closed(mesh) for mesh in [*maps.values(), *maps_e.values()]), "headers": headers}
     for stem, key in MAPS.items():
         bad = truth[key]
         inside = maps[stem].contains(points)
@@ -263,7 +270,7 @@ def print_row(row: dict) -> None:
         if "failed" in entry:
             print(f"  {command}: FAILED after {entry['seconds']} s: {entry['failed']}", flush=True)
             continue
-        print(f"  {command} ({entry['seconds']} s): samples {entry['samples']}", flush=True)
+        print(f"  {command} ({entry['seconds']} s): samples {entry['samples']}; all six maps closed: {entry['closed']}", flush=True)
         for stem, m in entry["maps"].items():
             print(f"    {stem:15s} non-feasible {m['non_feasible']:6d}, outside {sum(m['outside'].values())} {m['outside']}, "
                   f"outside _E {m['outside_E']}; over-reach found {m['max_reach_found_m']} of stated {m['stated_over_reach_m']:.4f} "
@@ -339,7 +346,10 @@ def main(argv=None) -> int:
                 per_kind[f"{r['kind']} {c}"] = per_kind.get(f"{r['kind']} {c}", 0) + sum(r[c]["samples"].values())
     print("\n".join(markdown_rows(rows)), flush=True)
     print("points per kind: " + ", ".join(f"{k} {v:,}" for k, v in per_kind.items()), flush=True)
-    return 1 if escapes or failed else 0
+    open_maps = sum(not entry["closed"] for entry in audited)
+    if open_maps:
+        print(f"{open_maps} map sets with a map that is not closed and outward-wound", flush=True)
+    return 1 if escapes or failed or open_maps else 0
 
 
 if __name__ == "__main__":
