@@ -19,6 +19,10 @@ The budget is spent in stages, chosen by the number of evaluations done before a
    from each new best layout, and in between the compass (with obstacles) or (pulleys alone,
    whose optimum lies inside the bounds) a small-step CMA-ES around the best.
 
+A budget of `rounds.ROUNDS_FROM` evaluations or more, with movable obstacles, is spent on this
+chain in rounds (`rounds`): independent chains of about 300 evaluations from fresh Sobol points,
+then a final one from the best layout of all, without the sample.
+
 Proposals depend on the seed, the budget and the journal only (the budget shapes the stages,
 so it is kept in the journal's run description).
 """
@@ -35,6 +39,7 @@ from .base import Optimiser, Told, best_told
 from .compass import propose_compass
 from .refine import Refine
 from .restarts import Episodes, default_population, propose_episodes
+from .rounds import ROUNDS_FROM, current_round, round_history, round_seed
 
 SAMPLE_SHARE = 0.2  # of the budget, for the space-filling start ...
 SAMPLE_PER_AXIS = 20  # ... but at most this many points per axis
@@ -56,12 +61,12 @@ class Plan(NamedTuple):
     first_refine: int = 0
 
     @classmethod
-    def for_space(cls, space, budget: int) -> "Plan":
+    def for_space(cls, space, budget: int, from_best: bool = False) -> "Plan":
         """No sample without obstacles (pulleys alone: one smooth basin, CMA-ES from the
-        baseline); block moves with two movable obstacles or more; a longer polish (the
-        compass search) without pulleys."""
+        baseline) or `from_best` (the final chain of rounds); block moves with two movable
+        obstacles or more; a longer polish (the compass search) without pulleys."""
         dimensions, obstacles = len(space.axes), len(moving_obstacles(space))
-        sample = min(max(2 * dimensions, round(SAMPLE_SHARE * budget)), SAMPLE_PER_AXIS * dimensions) if obstacles else 0
+        sample = min(max(2 * dimensions, round(SAMPLE_SHARE * budget)), SAMPLE_PER_AXIS * dimensions) if obstacles and not from_best else 0
         blocks = round(BLOCK_SHARE * budget) if obstacles >= 2 else 0
         moving = "both" if obstacles and has_pulleys(space) else "obstacles" if obstacles else "pulleys"
         return cls(sample, blocks, round(POLISH_SHARE[moving] * budget), 0 if obstacles else FIRST_REFINE)
@@ -80,12 +85,15 @@ class Auto(Optimiser):
     name = "auto"
     plans_by_budget = True
 
-    def __init__(self, space, seed: int, budget: int, constraints=None):
+    def __init__(self, space, seed: int, budget: int, constraints=None, part: str = "whole"):
+        """`part`: "whole" (the run's budget, in rounds if large), "round" (one independent
+        round's chain) or "final" (the final chain of rounds, from the best layout of all)."""
         super().__init__(space, seed, budget, constraints)
         dimensions = len(space.axes)
         self.generation_size = default_population(dimensions)
-        self.plan = Plan.for_space(space, budget)
+        self.plan = Plan.for_space(space, budget, from_best=part == "final")
         self.obstacles = moving_obstacles(space)
+        self.in_rounds = part == "whole" and bool(self.obstacles) and budget >= ROUNDS_FROM
         self.search = Episodes(SEARCH_SIGMA if self.obstacles else PULLEY_SIGMA, self.generation_size)
         self.local = Episodes(POLISH_SIGMA, self.generation_size, growth=1, distinct=0.0)
         self.refine = Refine(space, seed, budget) if has_pulleys(space) else None
@@ -100,13 +108,18 @@ class Auto(Optimiser):
         return "polish" if evaluated_before >= self.budget - self.plan.polish else "search"
 
     def propose(self, generation: int, history: list[Told]) -> list[np.ndarray]:
+        if self.in_rounds:
+            chosen = current_round(self.budget, generation, history)
+            part = "final" if chosen.final else "round"
+            chain = Auto(self.space, round_seed(self.seed, chosen.index), chosen.budget, self.constraints, part)
+            return chain.propose(generation - chosen.first + 1, round_history(chosen, history))
         members = defaultdict(list)
         for candidate in history:
             members[candidate.generation].append(candidate)
         evaluated, stages = 0, {}
         for number in range(generation + 1):
             stages[number] = self._stage(evaluated)
-            evaluated += sum(c.evaluated for c in members[number])
+            evaluated += 1 if number == 0 else sum(c.evaluated for c in members[number])  # the baseline (or a final chain's past)
         stage = stages[generation]
         own = {g: members[g] for g in range(1, generation) if stages[g] == stage}
         if stage == "sample":
