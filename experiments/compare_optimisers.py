@@ -135,17 +135,18 @@ def refine_from(result: dict, folder: Path) -> dict:
     return summarise(folder, problem, "refine_from_best", REFINE_FROM_BEST, 0)
 
 
-def establish(problems: list[str], budget: int, seeds: int, folder: Path, jobs: int) -> None:
-    """The known optima: the exhaustive 41 x 41 grid for crate; for the others `auto` and `cmaes`
-    with `budget` evaluations from `seeds` seeds each (100, 101, ...), then `refine` from the best
-    layout; the best of these is written to known_optima.json if it beats the one there."""
+def establish(problems: list[str], budget: int, seeds: int, folder: Path, jobs: int, searches: list[str]) -> None:
+    """The known optima: the exhaustive 41 x 41 grid for crate; for the others the `searches`
+    (default `auto` and `cmaes`) with `budget` evaluations from `seeds` seeds each (100, 101,
+    ...), then `refine` from the best layout; the best of these is written to known_optima.json
+    if it beats the one there. A run already in `folder` is resumed (a finished one read back)."""
     known = json.loads(KNOWN.read_text()) if KNOWN.exists() else {}
     tasks = []
     for problem in problems:
         if problem == "crate":
             tasks.append((problem, "exhaustive", 41 * 41 + 1, 0, str(folder)))
         else:
-            tasks += [(problem, method, budget, seed, str(folder)) for method in ("auto", "cmaes") for seed in range(100, 100 + seeds)]
+            tasks += [(problem, method, budget, seed, str(folder)) for method in searches for seed in range(100, 100 + seeds)]
     with ProcessPoolExecutor(jobs) as pool:
         results = list(pool.map(run, tasks))
     for problem in problems:
@@ -168,11 +169,12 @@ def main() -> None:
     parser.add_argument("--no-long", action="store_true", help="skip auto at 2,000 evaluations on lab")
     parser.add_argument("--establish", action="store_true", help="run the long searches for the known optima instead")
     parser.add_argument("--budget", type=int, default=4000, help="with --establish: evaluations per long run")
+    parser.add_argument("--searches", nargs="+", default=["auto", "cmaes"], choices=["auto", "cmaes"], help="with --establish: the methods of the long runs")
     parser.add_argument("--collect", type=Path, metavar="OUT", help="print the tables of the finished runs in an earlier --out instead of running")
     parser.add_argument("--out", type=Path, default=Path(tempfile.mkdtemp(prefix="compare-", dir="/dev/shm" if Path("/dev/shm").is_dir() else None)))
     args = parser.parse_args()
     if args.establish:
-        return establish(args.problems, args.budget, args.seeds or ESTABLISH_SEEDS, args.out, args.jobs)
+        return establish(args.problems, args.budget, args.seeds or ESTABLISH_SEEDS, args.out, args.jobs, args.searches)
     known, seeds = json.loads(KNOWN.read_text()), args.seeds or SEEDS
     if args.collect is not None:
         results = collect(args.collect)
