@@ -202,32 +202,38 @@ def over_reach(lattice: CellLattice, cells: Subdivision, probe=None) -> float:
     return float(max(bounds.max(initial=0.0), lattice.finest_diagonal / 2))
 
 
-LOOK_AGAIN_DEPTHS = (1, 2, 3)  # a loose cell is looked at again in 2^depth parts per axis
+LOOK_AGAIN_DEPTH = 5  # a loose cell is looked at again in parts down to 2^-depth of its edge
 
 
 def drop_loose_cells(lattice: CellLattice, cells: Subdivision, classify: Classifier, limit: float, probe=None) -> Subdivision:
-    """Look again at the open cells whose `witness_bounds` exceed `limit` [m]: a cell whose
-    parts (8, then 64, then 512) the classifier proves all FREE is dropped (from `kept` in place, and from
-    the open cells). Returns the subdivision without them, with the open cells' `bounds`, "dropped"
-    counted in its statistics."""
+    """Look again at the open cells whose `witness_bounds` exceed `limit` [m]: a cell that
+    `_proven_free` clears is dropped (from `kept` in place, and from the open cells). Returns the
+    subdivision without them, with the open cells' `bounds`, "dropped" counted in its statistics."""
     bound = witness_bounds(lattice, cells.open_cells, cells.witness, probe)
     loose = np.flatnonzero(bound > limit)
-    size = lattice.finest_size
-    dropped = []
-    for depth in LOOK_AGAIN_DEPTHS:
-        if len(loose) == 0:
-            break
-        parts = 1 << depth
-        offsets = (np.stack(np.meshgrid(*[np.arange(parts)] * 3, indexing="ij"), axis=-1).reshape(-1, 3) + 0.5) / parts
-        centres = lattice.box_min + (cells.open_cells[loose][:, None, :] + offsets[None]) * size
-        status, _ = classify(centres.reshape(-1, 3), size / (2 * parts), None)
-        free = (status.reshape(len(loose), -1) == FREE).all(axis=1)
-        dropped.append(loose[free])
-        loose = loose[~free]
-    dropped = np.concatenate(dropped) if dropped else np.zeros(0, dtype=np.int64)
+    dropped = loose[_proven_free(lattice, cells.open_cells[loose], classify)]
     cells.kept[tuple(cells.open_cells[dropped].T)] = False
     stats = dict(cells.stats, dropped=len(dropped))
     return Subdivision(cells.kept, cells.witness, np.delete(cells.open_cells, dropped, axis=0), stats, np.delete(bound, dropped))
+
+
+def _proven_free(lattice: CellLattice, cells: np.ndarray, classify: Classifier) -> np.ndarray:
+    """(K,) bool: finest cells (K, 3) whose every part the classifier proves FREE, splitting
+    only the parts it cannot (adaptively, down to LOOK_AGAIN_DEPTH); a cell is given up as soon
+    as a part is FULL or has its centre in the set, or a part of the last depth is unsure."""
+    failed = np.zeros(len(cells), dtype=bool)
+    owner, low, size = np.arange(len(cells)), lattice.box_min + cells * lattice.finest_size, lattice.finest_size
+    for depth in range(1, LOOK_AGAIN_DEPTH + 1):  # the cells themselves are unsure: their parts first
+        size = size / 2
+        low = (low[:, None, :] + CHILD_OFFSETS[None] * size).reshape(-1, 3)  # (P, 3) parts' lowest corners
+        owner = np.repeat(owner, len(CHILD_OFFSETS))
+        status, _ = classify(low + size / 2, size / 2, None)
+        failed[owner[(status != FREE) & ((status != UNSURE) | (depth == LOOK_AGAIN_DEPTH))]] = True
+        split = (status == UNSURE) & ~failed[owner]
+        owner, low = owner[split], low[split]
+        if len(owner) == 0:
+            break
+    return ~failed
 
 
 def _fill(kept: np.ndarray, index: np.ndarray, block: int) -> None:

@@ -24,7 +24,7 @@ Over-reach: a point of a map lies at most `over_reach[key]` from a non-feasible 
 kind, measured on the kept cells (`mss.certified_cells.over_reach`: the farthest corner of each
 kept cell from a position proven non-feasible, its own centre, a neighbour's or a probe's; a far
 cell in parts). Kept cells farther than a cell diagonal from every witness are looked at again in
-parts and dropped when every part is proven feasible, so on the scenes tried the over-reach of the
+parts (split where unsure, down to 1/32 of the edge) and dropped when every part is proven feasible, so on the scenes tried the over-reach of the
 force map and of the union's cells is the finest cell's diagonal (at most DEFAULT_CELL_DIAGONAL,
 2 cm). Each cell map's bounds are computed once (`Subdivision.bounds`) and the union reuses them.
 """
