@@ -251,6 +251,7 @@ def audit_maps(scene_path: Path, out: Path, args, rng) -> dict:
             "feasible_inside": len(loose), "reach_checked": len(checked),
             "max_reach_found_m": float(reach[np.isfinite(reach)].max()) if np.isfinite(reach).any() else None,
             "beyond_stated": int((reach > stated + 1e-9).sum()),
+            "farthest_point": points[checked[np.argmax(reach)]].round(6).tolist() if len(checked) else None,
             "volume_map_in_box_m3": round(float(inside[uniform].mean() * box_volume), 4),
             "volume_true_m3": round(float(bad[uniform].mean() * box_volume), 4),
             "volume_map_file_m3": summary["volume_m3"][key],
