@@ -10,11 +10,12 @@ boolean array over the finest lattice: every point of the set lies in a kept cel
 classifier's FREE verdicts are right. A classifier may answer UNSURE_IN for an unsure cell whose
 centre it knows to be in the set; with the FULL cells those are *witnesses*, and
 `over_reach` bounds how far any kept point lies from the set by how far kept cells lie from
-witnesses.
+witnesses (`witness_bounds`: a neighbour's centre, else probed points, a far cell in parts).
+`drop_loose_cells` looks again, in adaptively split parts, at kept cells far from every witness.
 
 A classifier may pass per-cell context (a (K, c) array, e.g. which parts are still near which
-obstacles) that the 8 children inherit, so each level looks only at what the parent could not
-rule out.
+obstacles, or whether the parent's centre is in the set) that the 8 children inherit, so each
+level looks only at what the parent could not rule out.
 """
 
 from typing import Callable, NamedTuple

@@ -12,7 +12,8 @@ with cells next to both, which only grows the set (by at most one cell's diagona
 The exposed cell faces of one plane and orientation are merged into rectangles (runs along one
 axis, then equal runs stacked along the other); a rectangle is two triangles, or a fan around its
 centre through every surface vertex on its border, so that no vertex lies inside another face's
-edge and the mesh stays closed.
+edge and the mesh stays closed. The exposed faces and surface vertices are found on the cells'
+bits packed along z (eight cells a byte), as the lattice has tens of millions of cells.
 """
 
 import numpy as np
