@@ -27,6 +27,13 @@ What is checked on a move D1 -> D2 (D(s) = D1 + s (D2 - D1) / L, s in [0, L] met
   where); a gap still uncovered at TENSION_RESOLUTION (the margin is that close to 0 there) is
   reported as infeasible too, so "feasible" is always proven.
 
+Two implementations with one result: `check_path_reference` checks every move in order with
+`move_problems`; `check_path`, the fast path, first proves whole chunks of moves feasible at once
+(`mss.path_proofs`: the sweeps by the collision fast path on the MSS grown by 1 cm at the
+midpoints of 2 cm pieces, the lengths in closed form, the tension certificate's first sampling
+batched) and gives only the moves it cannot prove to `move_problems`, in order: same verdict,
+same first infeasible move, same problems (tests/mss/test_path_check.py).
+
 What is exact and what is conservative: the sweeps are exact for capsule-shaped cables and rod
 (up to FCL's distance accuracy, ~1e-9 m for triangle pairs, GJK's tolerance for primitives);
 the reference's cables and rod are flat-ended cylinders, so the check is conservative by the
@@ -44,12 +51,13 @@ from .collision import fcl_obstacle, has_coupling_rod, inside_surface, objects_c
 from .conditions import MARGIN_TOLERANCE
 from .force_certificate import force_radii
 from .kinematics import cable_geometry
+from .path_proofs import cleared_moves, move_lengths, tension_samples
 from .tension import tension_margin
 
-TENSION_START_STEP = 0.02  # [m] first sampling of a move for the tension certificate
 TENSION_RESOLUTION = 1e-6  # [m] a gap this short that the certificate cannot close counts as infeasible
 DEGENERATE_THICKNESS = 1e-9  # [m] a swept triangle thinner than this is tested as segments
-PROGRESS_MOVES = 100  # moves between two progress reports
+PROGRESS_MOVES = 100  # moves between two progress reports of the reference
+CHUNK_MOVES = 20_000  # moves proven at once by the fast path (memory, progress and early stop)
 
 
 class MoveProblem(NamedTuple):
@@ -80,36 +88,81 @@ class PathCheck(NamedTuple):
 def check_path(scene, points, progress=None) -> PathCheck:
     """Continuous feasibility of the straight moves through D positions `points` (N, 3) [m].
 
+    The fast path: moves in chunks of CHUNK_MOVES, each chunk's moves proven feasible at once
+    (`mss.path_proofs.cleared_moves`), the others checked one by one in order (`move_problems`),
+    so the verdict and problems are those of `check_path_reference`. `progress(done, total)`, if
+    given, is called after each chunk and at the start.
+    """
+    points = _path_points(points)
+    obstacles = _fcl_obstacles(scene)
+    moves = len(points) - 1
+    for first in range(0, moves, CHUNK_MOVES):
+        if progress is not None:
+            progress(first, moves)
+        last = min(first + CHUNK_MOVES, moves)
+        cleared = cleared_moves(scene, points[first:last], points[first + 1:last + 1])
+        for k in first + np.flatnonzero(~cleared):
+            ends = points[k:k + 2]
+            inside = {obstacle.name: tuple(inside_surface(obstacle, ends)) for obstacle, _ in obstacles}
+            problems = move_problems(scene, obstacles, points[k], points[k + 1], int(k), inside)
+            if problems:
+                return PathCheck(False, moves, _path_length(points), tuple(problems))
+    if progress is not None:
+        progress(moves, moves)
+    return PathCheck(True, moves, _path_length(points), ())
+
+
+def check_path_reference(scene, points, progress=None) -> PathCheck:
+    """`check_path` one move at a time (`move_problems` for every move, in order): the oracle.
+
     `progress(done, total)`, if given, is called every PROGRESS_MOVES moves and at the end.
     """
+    points = _path_points(points)
+    obstacles = _fcl_obstacles(scene)
+    inside = {obstacle.name: inside_surface(obstacle, points) for obstacle, _ in obstacles}
+    moves = len(points) - 1
+    for k in range(moves):
+        if progress is not None and k % PROGRESS_MOVES == 0:
+            progress(k, moves)
+        ends = {name: (bool(rows[k]), bool(rows[k + 1])) for name, rows in inside.items()}
+        problems = move_problems(scene, obstacles, points[k], points[k + 1], k, ends)
+        if problems:
+            return PathCheck(False, moves, _path_length(points), tuple(problems))
+    if progress is not None:
+        progress(moves, moves)
+    return PathCheck(True, moves, _path_length(points), ())
+
+
+def _path_points(points) -> np.ndarray:
     points = np.asarray(points, dtype=float)
     if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2:
         raise ValueError(f"a path is an (N, 3) array with N >= 2, got shape {points.shape}")
     if not np.isfinite(points).all():
         raise ValueError("path points must be finite")
-    obstacles = [(obstacle, fcl_obstacle(obstacle)) for obstacle in scene.obstacles]
-    inside = {obstacle.name: inside_surface(obstacle, points) for obstacle, _ in obstacles}
-    length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
-    moves = len(points) - 1
-    for k in range(moves):
-        if progress is not None and k % PROGRESS_MOVES == 0:
-            progress(k, moves)
-        problems = move_problems(scene, obstacles, points[k], points[k + 1], k, inside)
-        if problems:
-            return PathCheck(False, moves, length, tuple(problems))
-    if progress is not None:
-        progress(moves, moves)
-    return PathCheck(True, moves, length, ())
+    return points
+
+
+def _fcl_obstacles(scene) -> list:
+    return [(obstacle, fcl_obstacle(obstacle)) for obstacle in scene.obstacles]
+
+
+def _path_length(points) -> float:
+    """[m] of the whole path of D."""
+    return float(move_lengths(points[:-1], points[1:]).sum())
 
 
 def move_problems(scene, obstacles, start, end, move: int, inside: dict) -> list:
-    """Every cause that makes the straight move start -> end infeasible (empty list: feasible)."""
+    """Every cause that makes the straight move start -> end infeasible (empty list: feasible).
+
+    `inside`: {obstacle name: (start inside, end inside)} (`inside_surface` of its two ends).
+    """
     mss = scene.mss
     pulley_names = [p.name for p in mss.pulleys]
     problems = []
     for obstacle, obstacle_object in obstacles:
-        if inside[obstacle.name][move] or inside[obstacle.name][move + 1]:
-            which = "start" if inside[obstacle.name][move] else "end"
+        start_inside, end_inside = inside[obstacle.name]
+        if start_inside or end_inside:
+            which = "start" if start_inside else "end"
             problems.append(MoveProblem(move, "inside", -1, obstacle.name, None, f"D at the move's {which} is inside obstacle '{obstacle.name}'"))
             continue
         for i, pulley in enumerate(mss.pulley_positions):
@@ -229,9 +282,8 @@ def _tension_at(mss, points):
 def tension_problem(mss, start, end, move: int, pulley_names) -> MoveProblem | None:
     """The first point of the move where the tension margin is (or cannot be proven) >= 0."""
     start, end = np.asarray(start, float), np.asarray(end, float)
-    length = float(np.linalg.norm(end - start))
-    count = max(2, math.ceil(length / TENSION_START_STEP) + 1)
-    pending = np.linspace(0.0, length, count)
+    length = float(move_lengths(start[None], end[None])[0])
+    _, pending = tension_samples(np.array([length]))  # the fast path's first sampling too
     s_known, margin, radius = np.empty(0), np.empty(0), np.empty(0)
     limiting, bound = np.empty(0, dtype=int), np.empty(0, dtype=int)
     direction = (end - start) / length if length > 0 else np.zeros(3)

@@ -64,7 +64,7 @@ def test_a_long_path_shows_its_progress_and_the_same_verdict(tmp_path, pole_scen
     plain = capsys.readouterr().out
     assert "check-path:" not in plain
     monkeypatch.setattr(command, "LONG_PATH_MOVES", 6)
-    monkeypatch.setattr(mss.path_check, "PROGRESS_MOVES", 2)
+    monkeypatch.setattr(mss.path_check, "CHUNK_MOVES", 2)
     assert main(["check-path", str(pole_scene_file), str(path)]) == 0
     out = capsys.readouterr().out
     progress = [line for line in out.splitlines() if line.startswith("check-path:")]

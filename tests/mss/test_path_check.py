@@ -4,17 +4,21 @@ dense sampling, the tension certificate and the CSV file (the command: tests/lay
 import numpy as np
 import pytest
 import trimesh
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mss.collision import collisions_reference
 from mss.errors import MssError
 from mss.evaluate import check_points
 from mss.kinematics import cable_geometry
 from mss.force_certificate import force_radii
-from mss.path_check import check_path
+from mss.path_check import check_path, check_path_reference, move_problems
+from mss.path_proofs import cleared_moves
 from mss.path_file import PathFileError, read_path_csv
-from mss.scene import Cylinder, Obstacle, Pose
+from mss.scene import Cylinder, Obstacle, Pose, Sphere
 from mss.tension import tension_margin
-from tests.helpers import D1, D2, POLE, path_scene, write_file
+from mss.collision import fcl_obstacle, inside_surface
+from tests.helpers import D1, D2, PATH_PULLEYS, POLE, path_scene, write_file
 
 
 def test_a_cable_sweeping_through_a_thin_pole_between_feasible_samples_is_caught():
@@ -144,3 +148,77 @@ def test_a_path_file_with_times_and_spaces_is_read(tmp_path):
     np.testing.assert_array_equal(read.points, [[1, 2, 3], [1, 2, 3.5]])
     np.testing.assert_array_equal(read.times, [0, 0.5])
     np.testing.assert_array_equal(read.lines, [2, 4])
+
+
+# --- the fast path against the per-move reference ----------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def path_obstacles(mesh_files):
+    """Obstacles to place at random: the pole, a box, a ball and two meshes (read once here)."""
+    shapes = [
+        POLE,
+        Obstacle(name="crate", box=(0.6, 0.5, 0.8)),
+        Obstacle(name="ball", sphere=Sphere(radius=0.2)),
+        Obstacle(name="mesh_l", mesh=mesh_files["union"]),
+        Obstacle(name="mesh_ico", mesh=mesh_files["ico"]),
+    ]
+    for shape in shapes:
+        if shape.mesh is not None:
+            shape.mesh_body  # noqa: B018 (read the file once, shared by every copy)
+    return shapes
+
+
+@settings(deadline=None, max_examples=60)
+@given(seed=st.integers(0, 2**31), rows=st.integers(2, 12), rod=st.booleans(), limits=st.booleans(), near=st.booleans())
+def test_the_fast_path_gives_the_reference_verdict_and_clears_no_infeasible_move(path_obstacles, seed, rows, rod, limits, near):
+    """Random obstacles and paths (short and long moves, standing still, rows on the same spot):
+    `check_path` equals `check_path_reference` (verdict, first failing move, its problems), and
+    every move the batched proofs clear is feasible by the per-move check."""
+    rng = np.random.default_rng(seed)
+    chosen = rng.choice(len(path_obstacles), size=rng.integers(1, 4), replace=False)
+    obstacles = [
+        path_obstacles[k].model_copy(update={"pose": Pose(xyz=tuple(rng.uniform((0.8, 0.8, 0.4), (3.2, 3.2, 1.6))), rpy=tuple(rng.uniform(-0.5, 0.5, 3)))})
+        for k in chosen
+    ]
+    settings_ = ({"coupling_diameter": 0.03} if rod else {}) | ({"cable_length_limits": (0.6, 4.5)} if limits else {})
+    scene = path_scene(obstacles, **settings_)
+    steps = rng.choice([0.0, 0.004, 0.02, 0.05, 0.6], size=rows - 1, p=[0.05, 0.1, 0.4, 0.4, 0.05])
+    anchor = np.array(obstacles[0].pose.xyz)
+    if near:  # start beside an obstacle and walk towards it: some move crosses into it part-way
+        direction = rng.normal(size=3)
+        path = [anchor + rng.uniform(0.3, 0.8) * direction / np.linalg.norm(direction)]
+    else:
+        path = [rng.uniform((0.4, 0.4, 0.6), (3.6, 3.6, 2.8))]
+    for step in steps:
+        direction = rng.normal(size=3) + (4 * (anchor - path[-1]) / np.linalg.norm(anchor - path[-1]) if near else 0)
+        path.append(np.clip(path[-1] + step * direction / np.linalg.norm(direction), (0.1, 0.1, 0.2), (3.9, 3.9, 2.9)))
+    path = np.array(path)
+    assert check_path(scene, path) == check_path_reference(scene, path)
+    cleared = cleared_moves(scene, path[:-1], path[1:])
+    objects = [(o, fcl_obstacle(o)) for o in scene.obstacles]
+    for k in np.flatnonzero(cleared):
+        inside = {o.name: tuple(inside_surface(o, path[k:k + 2])) for o in scene.obstacles}
+        assert move_problems(scene, objects, path[k], path[k + 1], int(k), inside) == [], (k, path[k:k + 2])
+
+
+def test_the_batched_proofs_clear_most_clear_moves_and_not_the_pole_move():
+    """The proofs are not vacuous: a clear loop is cleared whole, the move through the pole is not."""
+    scene = path_scene([POLE])
+    turn = np.linspace(0.0, 2 * np.pi, 400)
+    loop = np.c_[2.0 + 0.8 * np.cos(turn), 2.0 + 0.8 * np.sin(turn), np.full(400, 2.2)]
+    assert cleared_moves(scene, loop[:-1], loop[1:]).all()
+    assert not cleared_moves(scene, D1[None], D2[None])[0]
+
+
+def test_an_obstacle_touching_a_pulley_fails_every_move_in_both_paths():
+    """A bead 3 mm behind pulley p1 (cable radius 5 mm), on the cable's line: every sweep of cable
+    p1 touches it, though no flat-ended cable of the point check reaches past its pulley."""
+    path = np.array([[2.0, 2.0, 1.5], [2.01, 2.0, 1.5], [2.02, 2.0, 1.5]])
+    pulley = np.array(PATH_PULLEYS[0])
+    behind = (pulley - path[0]) / np.linalg.norm(pulley - path[0])
+    bead = Obstacle(name="bead", sphere=Sphere(radius=0.002), pose=Pose(xyz=tuple(pulley + 0.005 * behind)))
+    scene = path_scene([bead])
+    result = check_path(scene, path)
+    assert result == check_path_reference(scene, path)
+    assert (result.first_problem.move, result.first_problem.cause, result.first_problem.obstacle) == (0, "cable", "bead")
