@@ -56,11 +56,12 @@ class Comparison(NamedTuple):
         }
 
 
-def read_side(text: str, role: str) -> Side:
-    """The layout named by `text` (a scene file, RUN_DIR or RUN_DIR:ID); `role` "A" or "B" for messages."""
+def read_side(text: str, role: str, known=()) -> Side:
+    """The layout named by `text` (a scene file, RUN_DIR or RUN_DIR:ID); `role` "A" or "B" for
+    messages; a scene file's meshes of the same bytes as a body in `known` reuse it."""
     path = Path(text)
     if path.is_file():
-        return Side(text, f"scene {text}", load_scene(path))
+        return Side(text, f"scene {text}", load_scene(path, known=known))
     run_text, _, id_text = text.rpartition(":")
     if path.is_dir():
         run_dir, candidate_id = path, None

@@ -119,14 +119,15 @@ class Experiment(FileModel):
         return self._paths
 
 
-def load_experiment(path) -> tuple[Experiment, Scene]:
-    """Read and validate an experiment file and the scene it names; raise `MssError` if bad."""
+def load_experiment(path, progress=None) -> tuple[Experiment, Scene]:
+    """Read and validate an experiment file and the scene it names; raise `MssError` if bad.
+    `progress(stage, done, total)` hears the load steps of large mesh files."""
     path = Path(path)
     raw = read_yaml_mapping(path, ExperimentError, "at least 'scene'")
     experiment = validate(Experiment, raw, path, ExperimentError)
     scene_path = (path.parent / experiment.scene).resolve()
     try:
-        scene = load_scene(scene_path)
+        scene = load_scene(scene_path, progress=progress)
     except SceneError as error:
         raise ExperimentError(path, "scene", str(error)) from None
     experiment = experiment.model_copy(update={"scene": scene_path})

@@ -154,7 +154,7 @@ def export_bundle(view: RunView, candidate: Candidate, out, maps_kind: str = "sa
             write_atomic(staging / name, source.read_bytes())
         scene_path = staging / "scene.yaml"
         save_scene(bundled, scene_path)
-        scene = load_scene(scene_path)
+        scene = load_scene(scene_path, known=layout.mesh_bodies())  # the copies' bytes checked, not parsed again
         maps = evaluate_scene(scene)
         baseline_maps = Evaluator().evaluate(view.scene)
         before, after = baseline_maps.volumes, maps.volumes

@@ -131,7 +131,10 @@ def optimise(
 
 
 def _optimise(experiment_path, run_dir, overrides, resume, console, record, max_points, storage) -> Outcome:
-    experiment, scene = load_experiment(experiment_path)
+    from .progress import mesh_progress
+
+    with mesh_progress(console) as progress:
+        experiment, scene = load_experiment(experiment_path, progress)
     check_grid_size(scene.workspace, max_points, experiment.scene)
     # The search stack (Optuna, rerun, the evaluator) once the files are known to be good.
     from .executors import make_executor

@@ -96,8 +96,8 @@ class Counter:
 
 
 @contextmanager
-def stage_progress(console: Console, enabled: bool = True):
-    """Yield a `progress(stage, done, total)` callable with one `Counter` per stage (or None)."""
+def stage_progress(console: Console, enabled: bool = True, unit: str = "points"):
+    """Yield a `progress(stage, done, total)` callable with one `Counter` of `unit` per stage (or None)."""
     if not enabled:
         yield None
         return
@@ -105,7 +105,7 @@ def stage_progress(console: Console, enabled: bool = True):
 
     def progress(stage: str, done: int, total: int) -> None:
         if stage not in counters:
-            counters[stage] = Counter(console, stage, total, "points").__enter__()
+            counters[stage] = Counter(console, stage, total, unit).__enter__()
         counters[stage].update(done)
         if done >= total:
             counters[stage].__exit__(None, None, None)
@@ -116,3 +116,8 @@ def stage_progress(console: Console, enabled: bool = True):
         for counter in counters.values():
             if counter.done < counter.total:
                 counter.__exit__(None, None, None)
+
+
+def mesh_progress(console: Console):
+    """`stage_progress` for the load steps of large mesh files (`mss.meshes.LOAD_STEPS`)."""
+    return stage_progress(console, unit="steps")

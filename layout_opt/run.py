@@ -30,8 +30,9 @@ WAIT_S = 0.2  # s between looks at a journal another driver is writing
 
 
 def mesh_hashes(scene) -> dict[str, str]:
-    """{obstacle name: sha256 of its mesh file's bytes}: the geometry a run was made with."""
-    return {o.name: hashlib.sha256(Path(o.mesh).read_bytes()).hexdigest() for o in scene.obstacles if o.mesh is not None}
+    """{obstacle name: sha256 of its mesh file's bytes}: the geometry a run was made with (hashed
+    from the bytes the mesh was loaded from, not read again)."""
+    return {o.name: o.mesh_body.sha256 for o in scene.obstacles if o.mesh is not None}
 
 
 def run_meta(experiment, settings: RunSettings, space: DesignSpace, optimiser: Optimiser) -> dict:

@@ -195,9 +195,9 @@ def write_best(run_dir: Path, layout, best: "Candidate", baseline: "Candidate") 
     with staged_folder(Path(run_dir) / BEST_FOLDER) as staging:  # the scene and its summary are swapped in together
         scene_path = staging / "scene.yaml"
         save_scene(layout, scene_path)
-        reloaded = load_scene(scene_path)
-        # Equal by value, the layout is evaluated for it: its obstacles keep the run's mesh bodies,
-        # whose structures are built (a reloaded body builds them again, seconds per mesh file).
+        reloaded = load_scene(scene_path, known=layout.mesh_bodies())  # the meshes checked unchanged, not parsed again
+        # Equal by value, the layout is evaluated for it (the same mesh bodies, whose structures
+        # are built, either way: `known` gives the reloaded scene the run's bodies).
         evaluated = layout if reloaded == layout else reloaded
         data = summary(evaluate_scene(evaluated), reloaded.name, scene_path, "fast")
         baseline_volume = baseline.volumes.get("feasible_m3")
@@ -229,8 +229,9 @@ class RunView:
         return self.space.layout(candidate.values, baseline=candidate.id == 0)
 
 
-def open_run(run_dir) -> RunView:
-    """Read RUN_DIR (never writing to it); `RunDirError` in one line if it is not a usable run."""
+def open_run(run_dir, progress=None) -> RunView:
+    """Read RUN_DIR (never writing to it); `RunDirError` in one line if it is not a usable run.
+    `progress(stage, done, total)` hears the load steps of large mesh files."""
     from .experiment import load_experiment
     from .journal import JOURNAL_ERRORS, Journal, database_problem, describe_difference, read_only_url, stored_meta
     from .run import Run, run_meta
@@ -244,7 +245,7 @@ def open_run(run_dir) -> RunView:
         raise RunDirError(f"{run_dir}/{RUN_INFO}: corrupted (missing or bad key {error}); it was not written by mss-layout optimise") from None
     if not experiment_path.is_file():
         raise RunDirError(f"{run_dir}/{RUN_INFO}: the run's experiment {experiment_path} no longer exists; restore it to export this run")
-    experiment, scene = load_experiment(experiment_path)
+    experiment, scene = load_experiment(experiment_path, progress)
     run = Run(experiment, scene, settings)  # as optimise builds it: the same space and optimiser, so the same meta
     space = run.space
     meta = run_meta(experiment, settings, space, run.optimiser)

@@ -42,6 +42,12 @@ def read_path_csv(path) -> PathInput:
         raise PathFileError(path, "", f"cannot be read ({problem.strerror})", "check its permissions") from None
     except UnicodeDecodeError:
         raise PathFileError(path, "", "not a UTF-8 text file", "give a CSV file with a header x,y,z") from None
+    plain = plain_rows(text)
+    return plain if plain is not None else rows_one_by_one(path, text)
+
+
+def rows_one_by_one(path: Path, text: str) -> PathInput:
+    """The file's rows read by `csv`, each field checked, refused at the first bad one."""
     reader = csv.reader(text.splitlines())
     try:
         rows = [(number, row) for number, row in enumerate(reader, start=1) if any(c.strip() for c in row)]
@@ -84,3 +90,25 @@ def read_path_csv(path) -> PathInput:
             k = backwards[0] + 1
             raise PathFileError(path, f"line {lines[k]}, column 't'", f"t = {times[k]:g} does not increase (previous {times[k - 1]:g})", "times must increase")
     return PathInput(points, times, lines)
+
+
+def plain_rows(text: str) -> PathInput | None:
+    """The `PathInput` of a plain file (no quotes, no blank lines, the columns once each, numbers
+    numpy reads, all finite, times increasing, two rows or more) parsed by numpy at once; None for
+    any other file, which `rows_one_by_one` reads or refuses with its message."""
+    lines = text.splitlines()
+    if '"' in text or len(lines) < 3 or any(not line.strip() for line in lines):
+        return None
+    names = [name.strip().lower() for name in lines[0].split(",")]
+    if sorted(names) not in (sorted(COLUMNS), sorted(COLUMNS + OPTIONAL_COLUMNS)):
+        return None
+    try:
+        values = np.loadtxt(lines[1:], delimiter=",", comments=None, ndmin=2, dtype=float)
+    except ValueError:
+        return None
+    if values.shape[1] != len(names) or not np.isfinite(values).all():
+        return None
+    times = values[:, names.index("t")] if "t" in names else None
+    if times is not None and (np.diff(times) <= 0).any():
+        return None
+    return PathInput(values[:, [names.index(name) for name in COLUMNS]], times, np.arange(2, len(lines) + 1))

@@ -244,6 +244,10 @@ class Scene(FileModel):
                 return obstacle
         raise KeyError(f"no obstacle '{name}'; the scene has: {', '.join(o.name for o in self.obstacles)}")
 
+    def mesh_bodies(self) -> tuple:
+        """The loaded bodies of its mesh obstacles (`load_scene(..., known=...)` reuses them)."""
+        return tuple(o.mesh_body for o in self.obstacles if o.mesh is not None)
+
     def with_obstacle_pose(self, name: str, xyz, rpy) -> "Scene":
         """A copy with obstacle `name` moved to the pose (xyz [m], rpy [rad])."""
         self.obstacle(name)
@@ -270,10 +274,13 @@ def _require_unique(names, key):
         seen.add(name)
 
 
-def load_scene(path) -> Scene:
+def load_scene(path, known=(), progress=None) -> Scene:
     """Read, validate and return the scene at `path`, its meshes included.
 
-    Raises `SceneError` with one line (file, key, problem, fix) on any bad input.
+    `known`: mesh bodies the caller holds; a mesh file of the same bytes and scale gets its body
+    back unparsed (`mss.meshes.load_mesh_body`). `progress(stage, done, total)` hears the load
+    steps of large mesh files. Raises `SceneError` with one line (file, key, problem, fix) on any
+    bad input.
     """
     path = Path(path)
     raw = read_yaml_mapping(path, SceneError, "name, mss, workspace, obstacles")
@@ -293,7 +300,7 @@ def load_scene(path) -> Scene:
             key = f"obstacles[{index}] ({obstacle.name}).mesh '{written_meshes[index]}'"
             source = (obstacle.mesh, obstacle.scale or 1.0)
             if source not in bodies:
-                bodies[source] = load_mesh_body(*source, path, key)
+                bodies[source] = load_mesh_body(*source, path, key, known, progress)
             obstacle._kept("mesh_body", lambda: bodies[source])
     _warn_if_unusual(scene, path)
     return scene

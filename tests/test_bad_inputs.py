@@ -11,6 +11,7 @@ from pathlib import Path
 
 import optuna
 import pytest
+import trimesh
 import yaml
 
 from layout_opt.cli import main
@@ -345,6 +346,58 @@ def test_a_mesh_is_read_once_per_loaded_scene_whoever_asks(tmp_path, monkeypatch
     assert len(reads) == 1
     load_experiment(experiment)
     assert len(reads) == 2
+
+
+def test_optimise_parses_each_mesh_file_once_and_hashes_the_bytes_it_read(tmp_path, monkeypatch):
+    """The run's identity hashes the bytes the mesh was loaded from, and best/scene.yaml, read back
+    to check it, gets the run's mesh body (its bytes compared) instead of parsing the file again."""
+    import hashlib
+    import pathlib
+
+    import trimesh
+
+    parses, reads = [], []
+    original_load, original_read = trimesh.load_mesh, pathlib.Path.read_bytes
+    monkeypatch.setattr(trimesh, "load_mesh", lambda *args, **kwargs: parses.append(kwargs.get("file_type")) or original_load(*args, **kwargs))
+    monkeypatch.setattr(pathlib.Path, "read_bytes", lambda self: reads.append(self.name) or original_read(self))
+    experiment = write_experiment(tmp_path, SMALL_EXPERIMENT | {"optimiser": SMALL_EXPERIMENT["optimiser"] | {"budget": 3}})
+    assert main(["optimise", str(experiment), "--out", str(tmp_path / "run"), "--no-record"]) == 0
+    assert parses == ["stl"]
+    assert reads.count("block.stl") == 2  # loaded once; read again by the check of best/scene.yaml
+    from layout_opt.run import mesh_hashes
+
+    scene = load_scene(tmp_path / "scene.yaml")
+    assert mesh_hashes(scene) == {"block": hashlib.sha256(original_read(tmp_path / "meshes" / "block.stl")).hexdigest()}
+    again = load_scene(tmp_path / "run" / "best" / "scene.yaml", known=scene.mesh_bodies())
+    assert again.obstacle("block").mesh_body is scene.obstacle("block").mesh_body and len(parses) == 2
+
+
+def test_a_changed_mesh_file_is_parsed_even_when_a_body_is_known(tmp_path):
+    scene = load_scene(write_scene(tmp_path))
+    mesh_file = tmp_path / "meshes" / "block.stl"
+    trimesh.creation.box(extents=[1.0, 0.8, 1.7]).export(mesh_file)
+    again = load_scene(tmp_path / "scene.yaml", known=scene.mesh_bodies())
+    assert again.obstacle("block").mesh_body is not scene.obstacle("block").mesh_body
+    assert again.obstacle("block").mesh_body.mesh.extents[2] == pytest.approx(1.7)
+
+
+def test_a_large_mesh_file_shows_its_load_steps(tmp_path, capsys, monkeypatch):
+    """A mesh file above LARGE_MESH_BYTES (lowered here to the test block's size) reports each
+    load step as it goes, in the plain progress lines of a log."""
+    import mss.meshes
+
+    monkeypatch.setattr(mss.meshes, "LARGE_MESH_BYTES", 100)
+    scene_path = write_scene(tmp_path)
+    path = tmp_path / "path.csv"
+    path.write_text("x,y,z\n1.0,1.0,1.0\n1.5,1.0,1.0\n")
+    assert main(["check-path", str(scene_path), str(path), "--json"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    steps = [line for line in err if line.startswith("mesh block.stl")]
+    assert steps[0].startswith("mesh block.stl (0 MB): 0/6 steps") and steps[-1].startswith("mesh block.stl (0 MB): 6/6 steps (100%)")
+    assert err[-1].startswith("OK:")
+    monkeypatch.setattr(mss.meshes, "LARGE_MESH_BYTES", 10**12)
+    assert main(["check-path", str(scene_path), str(path), "--json"]) == 0
+    assert "mesh block.stl" not in capsys.readouterr().err
 
 
 @pytest.fixture(scope="module")

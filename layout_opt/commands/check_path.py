@@ -33,7 +33,10 @@ def run(args, console: Console) -> Outcome:
     from mss import load_scene, read_path_csv
 
     path = read_path_csv(args.path)  # before the scene, whose meshes need trimesh
-    scene = load_scene(args.scene)
+    from ..progress import mesh_progress
+
+    with mesh_progress(console) as progress:
+        scene = load_scene(args.scene, progress=progress)
     from mss import platform_from_coupling
     from mss import check_path  # the evaluator stack, once the input is known to be good
 

@@ -25,7 +25,8 @@ def run(args, console: Console) -> Outcome:
 
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out: '{args.out}' exists and is not a folder; choose another path")
-    comparison = compare(read_side(args.a, "A"), read_side(args.b, "B"))  # the evaluator stack is imported here
+    a = read_side(args.a, "A")  # the evaluator stack is imported here
+    comparison = compare(a, read_side(args.b, "B", known=a.scene.mesh_bodies()))  # a mesh of both sides parsed once
 
     from mss import volume_labels
 

@@ -45,7 +45,10 @@ def run(args, console: Console) -> Outcome:
         raise UsageError("--inflate: applies to grid maps only; with --collision-map exact leave it at 0")
     if args.rrd is not None and (args.rrd.is_dir() or args.rrd.suffix != ".rrd"):
         raise UsageError(f"--rrd: '{args.rrd}' must be a file path ending in .rrd (not a folder)")
-    scene = load_scene(args.scene)
+    from ..progress import mesh_progress
+
+    with mesh_progress(console) as progress:
+        scene = load_scene(args.scene, progress=progress)
     check_grid_size(scene.workspace, args.max_points, args.scene)
     extent = max(high - low for low, high in zip(scene.workspace.min, scene.workspace.max))
     if args.inflate > extent:

@@ -26,7 +26,10 @@ def run(args, console: Console) -> Outcome:
     read_info(args.run_dir)  # a folder that is no run is refused before the export stack loads
     from ..export import check_out_folder, choose_candidate, export_bundle
 
-    view = open_run(args.run_dir)
+    from ..progress import mesh_progress
+
+    with mesh_progress(console) as progress:
+        view = open_run(args.run_dir, progress)
     candidate = choose_candidate(view, args.candidate)
     check_out_folder(args.out)
     result = export_bundle(view, candidate, args.out, args.maps)

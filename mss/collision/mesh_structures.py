@@ -14,6 +14,7 @@ from embreex import rtcore_scene
 from embreex.mesh_construction import TriangleMesh
 from scipy import ndimage
 
+BUILD_BLOCK = 16_384  # faces (or vertices) per block while an embree soup is built: its float64 temporaries
 NEAR_GRID_MAX_CELLS = 20_000_000
 NEAR_GRID_MAX_SAMPLES = 5_000_000
 SIDE_OUTSIDE, SIDE_INSIDE, SIDE_NEAR = 0, 1, 2
@@ -26,7 +27,9 @@ class RayScene:
     def __init__(self, vertices: np.ndarray, faces: np.ndarray):
         vertices = np.asarray(vertices, dtype=float)
         self.origin = (vertices.min(axis=0) + vertices.max(axis=0)) / 2
-        self._vertices = np.ascontiguousarray(vertices - self.origin, dtype=np.float32)
+        self._vertices = np.empty(vertices.shape, dtype=np.float32)
+        for start in range(0, len(vertices), BUILD_BLOCK):  # no float64 copy of the whole soup
+            self._vertices[start:start + BUILD_BLOCK] = vertices[start:start + BUILD_BLOCK] - self.origin
         self._faces = np.ascontiguousarray(faces, dtype=np.int32)
         self.scene = rtcore_scene.EmbreeScene(robust=True)
         TriangleMesh(scene=self.scene, vertices=self._vertices, indices=self._faces)
@@ -51,8 +54,12 @@ def shell_scene(shape, radius: float) -> RayScene:
     """Embree scene of the hexagonal prisms of every face grown by `radius` [m]."""
 
     def build():
-        shell = shell_prisms(np.asarray(shape.mesh.triangles), radius)
-        return RayScene(shell.vertices, shell.faces)
+        triangles = np.asarray(shape.mesh.triangles)
+        vertices = np.empty((24 * len(triangles), 3))
+        for start in range(0, len(triangles), BUILD_BLOCK):  # the float64 temporaries a block at a time
+            block = prism_vertices(triangles[start:start + BUILD_BLOCK], radius)
+            vertices[24 * start:24 * start + block.size // 3] = block.reshape(-1, 3)
+        return RayScene(vertices, prism_faces(len(triangles)))
 
     return shape.structures.get(("shell", radius), build)
 
@@ -70,6 +77,12 @@ def shell_prisms(triangles: np.ndarray, radius: float) -> trimesh.Trimesh:
     edge, where the unchamfered prism reached sqrt(2) r, so fewer grazing cables are left to FCL).
     44 triangles per input triangle.
     """
+    vertices = prism_vertices(triangles, radius)
+    return trimesh.Trimesh(vertices.reshape(-1, 3), prism_faces(len(triangles)), process=False, validate=False)
+
+
+def prism_vertices(triangles: np.ndarray, radius: float) -> np.ndarray:
+    """(F, 24, 3) corners of the prisms of `shell_prisms`: four hexagonal rings, bottom up."""
     v = triangles
     normal = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
@@ -92,7 +105,11 @@ def shell_prisms(triangles: np.ndarray, radius: float) -> trimesh.Trimesh:
         corner + radius * push - short * up,
         corner + short * push - radius * up,
     ]
-    vertices = np.concatenate(rings, axis=1)  # (F, 24, 3)
+    return np.concatenate(rings, axis=1)
+
+
+def prism_faces(count: int) -> np.ndarray:
+    """(44 count, 3) int32 faces of `count` prisms whose corners are `prism_vertices` in order."""
     cap = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 5]])
     k = np.arange(6)
     strips = [
@@ -100,9 +117,8 @@ def shell_prisms(triangles: np.ndarray, radius: float) -> trimesh.Trimesh:
                         np.stack([6 * r + k, 6 * (r + 1) + (k + 1) % 6, 6 * (r + 1) + k], 1)])
         for r in range(3)
     ]
-    local = np.concatenate([cap, cap[:, ::-1] + 18, *strips])  # (44, 3)
-    faces = (local[None] + 24 * np.arange(len(v))[:, None, None]).reshape(-1, 3)
-    return trimesh.Trimesh(vertices.reshape(-1, 3), faces, process=False, validate=False)
+    local = np.concatenate([cap, cap[:, ::-1] + 18, *strips]).astype(np.int32)  # (44, 3)
+    return (local[None] + 24 * np.arange(count, dtype=np.int32)[:, None, None]).reshape(-1, 3)
 
 
 def _cells(grid_entry, points):

@@ -14,7 +14,7 @@ from mss.kinematics import cable_geometry
 from mss.force_certificate import force_radii
 from mss.path_check import check_path, check_path_reference, move_problems
 from mss.path_proofs import cleared_moves
-from mss.path_file import PathFileError, read_path_csv
+from mss.path_file import PathFileError, plain_rows, read_path_csv, rows_one_by_one
 from mss.scene import Cylinder, Obstacle, Pose, Sphere
 from mss.tension import tension_margin
 from mss.collision import fcl_obstacle, inside_surface
@@ -149,6 +149,49 @@ def test_a_path_file_with_times_and_spaces_is_read(tmp_path):
     np.testing.assert_array_equal(read.times, [0, 0.5])
     np.testing.assert_array_equal(read.lines, [2, 4])
 
+
+@settings(deadline=None, max_examples=60)
+@given(
+    order=st.permutations(["x", "y", "z", "t"]),
+    with_t=st.booleans(),
+    values=st.lists(st.lists(st.floats(-1e3, 1e3, allow_nan=False), min_size=4, max_size=4), min_size=1, max_size=8),
+    style=st.sampled_from(["{:.6f}", "{!r}", " {:g} ", "{:e}"]),
+    damage=st.sampled_from([None, "blank", "nan", "word", "short", "quoted", "backwards"]),
+)
+def test_plain_path_files_read_at_once_equal_the_row_by_row_reader(tmp_path_factory, order, with_t, values, style, damage):
+    """numpy's reading of a plain file gives the row-by-row reader's result; any other file (or
+    a damaged one) is left to it (None), so its refusals are unchanged."""
+    columns = [c for c in order if with_t or c != "t"]
+    rows = [[style.format(v) for v in row[: len(columns)]] for row in values]
+    if "t" in columns:  # increasing times
+        for k, row in enumerate(rows):
+            row[columns.index("t")] = str(float(k))
+    lines = [",".join(columns)] + [",".join(row) for row in rows]
+    if damage == "blank":
+        lines.insert(2, "  ")
+    elif damage in ("nan", "word", "short", "quoted") and len(lines) > 1:
+        fields = lines[-1].split(",")
+        fields[-1] = {"nan": "nan", "word": "two", "short": fields[-1], "quoted": '"1.0"'}[damage]
+        lines[-1] = ",".join(fields[:-1] if damage == "short" else fields)
+    elif damage == "backwards" and "t" in columns and len(rows) > 1:
+        lines[-1] = lines[-2]
+    text = "\n".join(lines) + "\n"
+    path = tmp_path_factory.mktemp("plain") / "path.csv"
+    path.write_text(text)
+    plain = plain_rows(text)
+    try:
+        expected = rows_one_by_one(path, text)
+    except PathFileError:
+        assert plain is None
+        return
+    if plain is not None:
+        np.testing.assert_array_equal(plain.points, expected.points)
+        np.testing.assert_array_equal(plain.lines, expected.lines)
+        assert (plain.times is None) == (expected.times is None)
+        if plain.times is not None:
+            np.testing.assert_array_equal(plain.times, expected.times)
+    else:
+        assert damage in ("blank", "quoted") or len(values) < 2
 
 # --- the fast path against the per-move reference ----------------------------------------------
 
