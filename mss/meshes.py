@@ -89,7 +89,8 @@ def load_mesh_body(path: Path, scale: float, file, key: str, known=(), progress=
     if stat.st_size == 0:
         raise SceneError(file, key, "mesh file is empty (0 bytes)", "re-export it with geometry")
     stage = f"mesh {path.name} ({stat.st_size / 1e6:.0f} MB)"
-    step = (lambda done: progress(stage, done, len(LOAD_STEPS))) if progress is not None and stat.st_size >= LARGE_MESH_BYTES else None
+    shown = progress is not None and stat.st_size >= LARGE_MESH_BYTES
+    step = (lambda done: progress(stage, done, len(LOAD_STEPS))) if shown else (lambda done: None)
     try:
         data = path.read_bytes()
     except OSError as exc:
@@ -98,8 +99,13 @@ def load_mesh_body(path: Path, scale: float, file, key: str, known=(), progress=
     for body in known:
         if body.sha256 == digest and body.scale == float(scale):
             return body
+    step(1)
+    kind = path.suffix.lower().lstrip(".")
     try:
-        return _read(data, path.suffix.lower().lstrip("."), float(scale), digest, step)
+        mesh = _parse(data, kind)
+        del data  # the file's bytes are not held while it is validated
+        step(2)
+        return MeshBody(_validated(mesh, kind, float(scale), step), digest, float(scale))
     except _Unusable as unusable:
         raise SceneError(file, key, *unusable.args) from None
 
@@ -108,20 +114,23 @@ class _Unusable(Exception):
     """(problem, fix) of a mesh file, before it is known which scene key named the file."""
 
 
-def _read(data: bytes, kind: str, scale: float, digest: str, step=None) -> MeshBody:
-    """Parse and validate a file's bytes (`kind`: stl, obj or ply); problems are `_Unusable` (the
-    caller names the scene key); `step(done)` hears the steps of LOAD_STEPS done."""
+def _parse(data: bytes, kind: str) -> "trimesh.Trimesh | trimesh.Scene":
+    """A file's bytes (`kind`: stl, obj or ply) as trimesh reads them; problems are `_Unusable`
+    (the caller names the scene key)."""
     import trimesh
 
-    step = step or (lambda done: None)
-    step(1)
     try:
-        mesh = trimesh.load_mesh(io.BytesIO(data), file_type=kind, process=False)  # processing would drop NaN vertices silently
+        return trimesh.load_mesh(io.BytesIO(data), file_type=kind, process=False)  # processing would drop NaN vertices silently
     except Exception as exc:  # trimesh raises many kinds; all mean "unreadable"
         first_line = (str(exc).splitlines() or [type(exc).__name__])[0][:160]
         raise _Unusable(f"mesh cannot be read: {first_line}", "re-export it") from None
-    del data
-    step(2)
+
+
+def _validated(mesh, kind: str, scale: float, step) -> "trimesh.Trimesh":
+    """The parsed mesh checked, merged, scaled and oriented (read-only); `step(done)` hears the
+    steps of LOAD_STEPS done; problems are `_Unusable`."""
+    import trimesh
+
     if isinstance(mesh, trimesh.Scene):
         mesh = mesh.to_geometry() if mesh.geometry else trimesh.Trimesh()
     if len(mesh.faces) == 0:
@@ -148,4 +157,4 @@ def _read(data: bytes, kind: str, scale: float, digest: str, step=None) -> MeshB
     mesh.faces.flags.writeable = False
     mesh._cache.clear()  # what validation derived (edges, triangles, ...): ~220 bytes a face, rebuilt where used
     step(6)
-    return MeshBody(mesh, digest, scale)
+    return mesh

@@ -58,6 +58,7 @@ TENSION_RESOLUTION = 1e-6  # [m] a gap this short that the certificate cannot cl
 DEGENERATE_THICKNESS = 1e-9  # [m] a swept triangle thinner than this is tested as segments
 PROGRESS_MOVES = 100  # moves between two progress reports of the reference
 CHUNK_MOVES = 20_000  # moves proven at once by the fast path (memory, progress and early stop)
+CHUNK_METRES = 400.0  # [m] of path at most in one chunk: about 20,000 pieces and as many tension samples
 
 
 class MoveProblem(NamedTuple):
@@ -88,7 +89,7 @@ class PathCheck(NamedTuple):
 def check_path(scene, points, progress=None) -> PathCheck:
     """Continuous feasibility of the straight moves through D positions `points` (N, 3) [m].
 
-    The fast path: moves in chunks of CHUNK_MOVES, each chunk's moves proven feasible at once
+    The fast path: moves in chunks (CHUNK_MOVES, CHUNK_METRES), each chunk's moves proven feasible at once
     (`mss.path_proofs.cleared_moves`), the others checked one by one in order (`move_problems`),
     so the verdict and problems are those of `check_path_reference`. `progress(done, total)`, if
     given, is called after each chunk and at the start.
@@ -96,10 +97,13 @@ def check_path(scene, points, progress=None) -> PathCheck:
     points = _path_points(points)
     obstacles = _fcl_obstacles(scene)
     moves = len(points) - 1
-    for first in range(0, moves, CHUNK_MOVES):
+    travelled = np.r_[0.0, np.cumsum(move_lengths(points[:-1], points[1:]))]  # [m] at each row
+    first = 0
+    while first < moves:
         if progress is not None:
             progress(first, moves)
-        last = min(first + CHUNK_MOVES, moves)
+        within = int(np.searchsorted(travelled, travelled[first] + CHUNK_METRES, side="right")) - 1
+        last = min(first + CHUNK_MOVES, moves, max(within, first + 1))
         cleared = cleared_moves(scene, points[first:last], points[first + 1:last + 1])
         for k in first + np.flatnonzero(~cleared):
             ends = points[k:k + 2]
@@ -107,6 +111,7 @@ def check_path(scene, points, progress=None) -> PathCheck:
             problems = move_problems(scene, obstacles, points[k], points[k + 1], int(k), inside)
             if problems:
                 return PathCheck(False, moves, _path_length(points), tuple(problems))
+        first = last
     if progress is not None:
         progress(moves, moves)
     return PathCheck(True, moves, _path_length(points), ())

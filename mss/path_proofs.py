@@ -100,9 +100,9 @@ def _tensions_clear(mss, starts, ends, lengths) -> np.ndarray:
 def _sweeps_clear(scene, starts, ends, lengths) -> np.ndarray:
     """Nothing the cables, platform or rod sweep along a move touches an obstacle (module docstring)."""
     mss = scene.mss
-    grown = _grown_scene(scene, SWEEP_REACH + REACH_ROUNDING)
     if not len(scene.obstacles):
         return np.ones(len(starts), dtype=bool)
+    grown = _grown_scene(scene, SWEEP_REACH + REACH_ROUNDING)
     if _pulley_balls_touch(scene, mss.cable_radius + SWEEP_REACH + REACH_ROUNDING):
         return np.zeros(len(starts), dtype=bool)
     pieces = np.maximum(1, np.ceil(lengths / (2 * SWEEP_REACH)).astype(np.int64))

@@ -265,3 +265,20 @@ def test_an_obstacle_touching_a_pulley_fails_every_move_in_both_paths():
     result = check_path(scene, path)
     assert result == check_path_reference(scene, path)
     assert (result.first_problem.move, result.first_problem.cause, result.first_problem.obstacle) == (0, "cable", "bead")
+
+
+def test_chunks_by_moves_and_by_length_give_the_reference_result(monkeypatch):
+    """A path of short and long moves through the pole, cut into chunks of at most 3 moves and
+    0.3 m (a longer move: a chunk of its own): the first infeasible move and its problems are the
+    reference's, and a feasible prefix stays feasible."""
+    import mss.path_check
+
+    monkeypatch.setattr(mss.path_check, "CHUNK_MOVES", 3)
+    monkeypatch.setattr(mss.path_check, "CHUNK_METRES", 0.3)
+    scene = path_scene([POLE])
+    lead_in = np.linspace((2.6, 1.0, 1.2), D1, 6)
+    path = np.vstack([lead_in, D2, D2 + (0.0, 0.5, 0.0)])
+    result = check_path(scene, path)
+    assert result == check_path_reference(scene, path)
+    assert (result.first_problem.move, result.first_problem.obstacle) == (5, "pole")
+    assert check_path(scene, lead_in) == check_path_reference(scene, lead_in) and check_path(scene, lead_in).feasible
