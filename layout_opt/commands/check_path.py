@@ -43,7 +43,7 @@ def run(args, console: Console) -> Outcome:
     points = path.points if args.point == "D" else platform_from_coupling(path.points, scene.mss.coupling_offset)
     if len(points) - 1 < LONG_PATH_MOVES:
         result = check_path(scene, points)
-    else:  # about 10 us a move on this machine (a move near an obstacle: a few ms): a long path shows its progress
+    else:  # 15-30 us a move on this machine (one within ~1 cm of an obstacle: a few ms): a long path shows its progress
         from ..progress import Counter
 
         with Counter(console, "check-path", len(points) - 1, "moves") as counter:

@@ -25,7 +25,6 @@ def run(args, console: Console) -> Outcome:
 
     read_info(args.run_dir)  # a folder that is no run is refused before the export stack loads
     from ..export import check_out_folder, choose_candidate, export_bundle
-
     from ..progress import mesh_progress
 
     with mesh_progress(console) as progress:
