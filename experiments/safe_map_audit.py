@@ -18,7 +18,8 @@ a subset). A non-feasible point of the box outside its map (trimesh `contains`) 
 is a non-feasible D whose E = D - (0, 0, offset) lies outside the `_E` map. For up to `--reach`
 feasible points inside each D map the distance to a non-feasible point is measured (witnesses: FCL
 nearest points moved by the lever of the cable, the margin's Newton steps, mss's gradient probes,
-random points in balls; each confirmed by the oracle) against the `over_reach_m` of summary.json.
+random points in balls; each confirmed by the oracle; half of the points from the samples just
+inside the map's surface, the farthest from the set) against the `over_reach_m` of summary.json.
 
     python experiments/safe_map_audit.py --json runs/audit.json           # lab + 4 kinds x 2 seeds, ~120,000 points
     python experiments/safe_map_audit.py --kinds torus --seeds 1 --uniform 2000 --near 1000   # a quick look
@@ -239,7 +240,8 @@ def audit_maps(scene_path: Path, out: Path, args, rng) -> dict:
         depth = -trimesh.proximity.signed_distance(maps[stem], points[escapes]) if escapes.any() else np.zeros(0)
         stated = summary["over_reach_m"][key]
         loose = np.flatnonzero(inside & ~bad)
-        checked = rng.permutation(loose)[: args.reach]
+        by_surface = labels[loose] == "near_maps"  # just inside a map's surface: the farthest from the set
+        checked = np.concatenate([rng.permutation(loose[by_surface])[: args.reach // 2], rng.permutation(loose[~by_surface])])[: args.reach]
         reach = np.array([witness_distance(scene, mss_scene, points[k], key, stated, rng) for k in checked])
         result["maps"][stem] = {
             "non_feasible": int(bad.sum()),
