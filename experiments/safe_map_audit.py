@@ -316,6 +316,7 @@ def main(argv=None) -> int:
     parser.add_argument("--reach", type=int, default=40, help="feasible points inside each map measured for over-reach")
     parser.add_argument("--reference", type=int, default=500, help="points also checked by mss's per-point reference")
     parser.add_argument("--export-seeds", type=int, default=1, help="seeds per kind (from the first) whose export bundle is audited too (the lab's: if >= 1)")
+    parser.add_argument("--export-kinds", nargs="*", help="audit export's bundle for these kinds only (default: every kind)")
     parser.add_argument("--json", type=Path, help="write the rows here")
     args = parser.parse_args(argv)
     rows = []
@@ -327,7 +328,7 @@ def main(argv=None) -> int:
             work = Path(folder) / f"{kind}{seed}"
             path = LAB if kind == "lab" else KINDS[kind](work / "scene", seed)
             scale = {"uniform": 4 * args.uniform, "near": 2 * args.near} if kind == "lab" else {}
-            export = seed < args.first_seed + args.export_seeds
+            export = seed < args.first_seed + args.export_seeds and (args.export_kinds is None or kind in args.export_kinds)
             rows.append(audit_scene(kind, path, work, argparse.Namespace(**vars(args) | scale), rng, export))
             print_row(rows[-1])
             if args.json:
