@@ -16,6 +16,7 @@ PLANE_TOLERANCE = 1e-7  # [m] a reflex edge within this of a cutting plane lies 
 MAX_CUT_TRIES = 40  # candidate planes tried on one piece before it goes per triangle
 MAX_CUTS = 5000  # plane cuts per obstacle; what is left after them goes per triangle
 MIN_PIECE_VOLUME = 1e-15  # [m^3] a cut must leave at least this much on both sides
+FLAP_AREA = 1e-10  # [m^2] twice the area of an in-plane face facing the other half that counts as a flap (less: rounding slivers)
 HULL_TOLERANCE = 5e-5  # [m] a piece that cutting cannot improve is taken as convex if its hull is this close
 HULL_SAMPLES = 4000  # random surface points (besides vertices, edge midpoints, face centres) for that test
 
@@ -27,8 +28,11 @@ def convex_pieces(solid: m3d.Manifold) -> tuple[list, list, float]:
     sampled distance [m] by which an accepted piece's hull exceeds it). The pieces
     are exact: their union is the solid (manifold3d's split is exact up to rounding). A cut plane
     is the plane of a face next to a reflex edge (oriented so that faces lying in it stay with
-    their own side) or the bisector of the edge's two faces, whichever holds the most reflex
+    their own side), the bisector of the edge's two faces or the plane through the edge that
+    halves the angle between them (a torus's radial planes), whichever holds the most reflex
     edges; each cut removes at least the edge it was chosen for (the classic notch cutting).
+    A piece whose hull adds next to nothing (mean thickness REFLEX_TOLERANCE) is tested against
+    its hull before any cut is tried (its notches are rounding folds that no cut removes).
     Adjacent convex pieces whose union is convex are merged afterwards. A piece is taken as
     convex when no edge bends inwards by more than REFLEX_TOLERANCE and its hull adds at most
     that mean thickness, or when its hull lies within HULL_TOLERANCE of it (sampled); the rest
@@ -42,9 +46,14 @@ def convex_pieces(solid: m3d.Manifold) -> tuple[list, list, float]:
             continue
         tm = manifold_trimesh(piece)
         notches = reflex_edges(tm)
-        if len(notches) == 0 and _hull_excess(piece) <= REFLEX_TOLERANCE * piece.surface_area():
+        gap = _hull_excess(piece)
+        if len(notches) == 0 and gap <= REFLEX_TOLERANCE * piece.surface_area():
             convex.append(piece)
             excess = max(excess, REFLEX_TOLERANCE)
+            continue
+        if len(notches) and gap <= REFLEX_TOLERANCE * piece.surface_area() and (distance := _hull_distance(piece, tm)) <= HULL_TOLERANCE:
+            convex.append(piece)  # its hull adds next to nothing (the notches are rounding folds): before trying cuts
+            excess = max(excess, distance)
             continue
         if len(notches):
             halves = next(
@@ -95,6 +104,8 @@ def _clean_split(piece: m3d.Manifold, normal, offset: float):
     None if a half would be thinner than MIN_PIECE_VOLUME, or if, in both orientations of the
     plane, a half keeps a face lying in the plane that faces the other half: that is a
     zero-thickness flap (a face of the other side left behind), which no later cut can remove.
+    Slivers of less than FLAP_AREA, which the split leaves where a float32 mesh's vertices lie
+    within rounding of the plane, do not count.
     """
     normal = np.asarray(normal, float)
     for sign in (1.0, -1.0):
@@ -117,7 +128,7 @@ def _no_flap(half: m3d.Manifold, normal: np.ndarray, offset: float) -> bool:
     if not in_plane.any():
         return True
     cross = np.cross(triangles[in_plane, 1] - triangles[in_plane, 0], triangles[in_plane, 2] - triangles[in_plane, 0])
-    return bool((cross @ normal <= 1e-18).all())
+    return bool((cross @ normal <= FLAP_AREA).all())
 
 
 def _cut_planes(tm: trimesh.Trimesh, notches: np.ndarray) -> list:
@@ -128,15 +139,18 @@ def _cut_planes(tm: trimesh.Trimesh, notches: np.ndarray) -> list:
     bisector = first + second
     length = np.linalg.norm(bisector, axis=1, keepdims=True)
     bisector = np.where(length > 1e-12, bisector / np.maximum(length, 1e-300), first)
+    splitter = first - second  # the plane that halves the notch's angle: its two faces end on either side
+    length = np.linalg.norm(splitter, axis=1, keepdims=True)
+    splitter = np.where(length > 1e-12, splitter / np.maximum(length, 1e-300), first)
     # A face plane's split normal points into its solid: faces lying in the plane stay with it.
-    normals = np.vstack([-first, -second, bisector])
-    offsets = np.einsum("ij,ij->i", normals, np.vstack([ends[:, 0]] * 3))
+    normals = np.vstack([-first, -second, bisector, splitter])
+    offsets = np.einsum("ij,ij->i", normals, np.vstack([ends[:, 0]] * 4))
     held = (np.abs(normals @ ends[:, 0].T - offsets[:, None]) < PLANE_TOLERANCE) & (
         np.abs(normals @ ends[:, 1].T - offsets[:, None]) < PLANE_TOLERANCE
     )
     count = held.sum(axis=1)
-    is_bisector = np.repeat([0, 0, 1], len(notches))
-    order = np.lexsort((is_bisector, -count))
+    kind = np.repeat([0, 0, 2, 1], len(notches))  # ties: face planes, then the splitting plane
+    order = np.lexsort((kind, -count))
     seen, planes = set(), []
     for k in order:
         key = (tuple(np.round(normals[k], 9)), round(float(offsets[k]), 9))
