@@ -61,7 +61,9 @@ map is then the whole box, flagged by `pulley_blocked`).
 Cost (bundled lab, 2 cores, `experiments/exact_map_convergence.py`): about 30 s cold, 20-25 s
 with the meshes' decomposition cached (it is kept with each mesh, so a moved obstacle reuses
 it), against about 20 ms for the grid fast path `mss.collision.collisions`: the exact map is for
-the final maps of a chosen layout, not for the optimiser's inner loop.
+the final maps of a chosen layout, not for the optimiser's inner loop. The cost grows with the
+pieces: the bench's tilted torus is cut into 48 (the planes that halve its notches' angles; 874
+with face planes alone), the lab's mockup satellite into about 300.
 """
 
 import math
