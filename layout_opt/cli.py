@@ -11,9 +11,9 @@ Output lines are never wrapped by the program (a log file keeps each message on 
 import argparse
 import contextlib
 import json
+import os
 import signal
 import sys
-import threading
 import warnings
 
 LOG_WIDTH = 1000  # characters: the console's width when it writes to a file or a pipe
@@ -22,11 +22,18 @@ EXIT_INTERRUPTED = 130
 DESCRIPTION = __doc__.splitlines()[0]
 
 
+class _Parser(argparse.ArgumentParser):
+    """Refuses a bad argument in one line, as every other refusal (argparse prints its usage first)."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
     from .commands import COMMANDS
 
-    parser = argparse.ArgumentParser(prog="mss-layout", description=DESCRIPTION)
+    parser = _Parser(prog="mss-layout", description=DESCRIPTION)
     parser.add_argument("--debug", action="store_true", help="show tracebacks of refused input")
     parser.add_argument("--version", action="version", version=f"mss-layout {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -44,37 +51,63 @@ def _show_warnings(command: str) -> None:
     warnings.showwarning = show
 
 
-@contextlib.contextmanager
-def _noticed_interrupts():
-    """Ctrl-C raises KeyboardInterrupt as usual and is also noted: some libraries (trimesh) catch
-    BaseException around their optional imports and would swallow one that lands there."""
-    noticed = []
-    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
-        yield noticed
-        return
+class _Interrupts:
+    """Ctrl-C from main's first line on. Until the command runs (parsing, nothing written yet) it
+    ends the process at once with the one line: a KeyboardInterrupt raised there could land in an
+    import's callback, where Python prints it as "Exception ignored" and carries on. While the
+    command runs it raises KeyboardInterrupt as usual (the command stops cleanly and says how to
+    resume) and is also noted: some libraries (trimesh) catch BaseException around their optional
+    imports and would swallow one that lands there; one raised in a callback is not printed."""
 
-    def interrupt(signum, frame):
-        noticed.append(signum)
-        raise KeyboardInterrupt
+    def __init__(self, argv):
+        self.noticed, self.running = [], False
+        words = [word for word in argv if not word.startswith("-")]
+        self.command = words[0] if words else None
+        self.as_json = "--json" in argv and self.command != "bench"  # bench's --json names a file
 
-    signal.signal(signal.SIGINT, interrupt)
-    try:
-        yield noticed
-    finally:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+    def interrupt(self, signum, frame):
+        self.noticed.append(signum)
+        if self.running:
+            raise KeyboardInterrupt
+        status, result = _interrupted(self.command)
+        if self.as_json:
+            print(json.dumps({"command": self.command, "exit_status": status, **result}), flush=True)
+        sys.stderr.flush()
+        os._exit(status)
+
+    def unraisable(self, unraisable):
+        if not isinstance(unraisable.exc_value, KeyboardInterrupt):  # noted already: not a traceback
+            sys.__unraisablehook__(unraisable)
+
+    @contextlib.contextmanager
+    def installed(self):
+        if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:  # e.g. ignored by the caller
+            yield self
+            return
+        try:
+            signal.signal(signal.SIGINT, self.interrupt)
+        except ValueError:  # not the main thread: Python delivers Ctrl-C elsewhere
+            yield self
+            return
+        hook, sys.unraisablehook = sys.unraisablehook, self.unraisable
+        try:
+            yield self
+        finally:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            sys.unraisablehook = hook
 
 
 def main(argv=None) -> int:
-    with _noticed_interrupts() as noticed:
-        status, command, as_json, result, handles_ctrl_c = _main(argv)
-    if noticed and status != EXIT_INTERRUPTED and not handles_ctrl_c:  # a library swallowed it
+    with _Interrupts(sys.argv[1:] if argv is None else [str(a) for a in argv]).installed() as interrupts:
+        status, command, as_json, result, handles_ctrl_c = _main(argv, interrupts)
+    if interrupts.noticed and status != EXIT_INTERRUPTED and not handles_ctrl_c:  # a library swallowed it
         status, result = _interrupted(command)
     if as_json:
         print(json.dumps({"command": command, "exit_status": status, **result}), flush=True)
     return status
 
 
-def _main(argv) -> tuple:
+def _main(argv, interrupts: _Interrupts) -> tuple:
     """(exit status, command, --json, result, whether the command handles Ctrl-C itself)."""
     command, as_json, handles_ctrl_c = None, False, False
     try:
@@ -93,6 +126,7 @@ def _main(argv) -> tuple:
             console.width = LOG_WIDTH  # rich would fit tables and titles to 80 columns, breaking lines mid-sentence
         _show_warnings(args.command)
         try:
+            interrupts.running = True
             outcome = args.run(args, console)
         except (MssError, OSError) as error:
             if args.debug:

@@ -8,7 +8,9 @@ from typing import Annotated, Literal
 
 from pydantic import Field, PrivateAttr, model_validator
 
-from mss import FileModel, InputFileError, Real, Scene, SceneError, load_scene, read_yaml_mapping, validate
+import numpy as np
+
+from mss import LAB_SIZE, FileModel, InputFileError, Real, Scene, SceneError, load_scene, read_yaml_mapping, validate
 
 from .design_space import DesignSpace
 from .optimisers import METHODS
@@ -132,6 +134,7 @@ def load_experiment(path, progress=None) -> tuple[Experiment, Scene]:
         raise ExperimentError(path, "scene", str(error)) from None
     experiment = experiment.model_copy(update={"scene": scene_path})
     check_against_scene(path, experiment, scene)
+    check_sizes(path, experiment, scene)
     experiment._paths = load_required_paths(path, experiment.constraints.required_paths, scene, ExperimentError)
     if not DesignSpace.from_experiment(experiment, scene).axes:
         raise ExperimentError(path, "search", "no axis moves", "give at least one range [low, high] with low < high")
@@ -149,3 +152,24 @@ def check_against_scene(path: Path, experiment: Experiment, scene: Scene) -> Non
     for index, point in enumerate(experiment.constraints.required_feasible):
         if isinstance(point, AttachedPoint) and point.obstacle not in obstacles:
             raise ExperimentError(path, f"constraints.required_feasible[{index}].obstacle", f"unknown obstacle '{point.obstacle}'", f"the scene has: {', '.join(obstacles)}")
+
+
+def check_sizes(path: Path, experiment: Experiment, scene: Scene) -> None:
+    """Refuse bounds beyond any lab, a clearance wider than the workspace and a required point
+    outside the workspace box (unit slips and typos that no search can satisfy)."""
+    low, high = np.array(scene.workspace.min), np.array(scene.workspace.max)
+    diagonal = float(np.linalg.norm(high - low))
+    for group, bounds in (("obstacles", experiment.search.obstacles), ("pulleys", experiment.search.pulleys)):
+        for name, axes in bounds.items():
+            for axis, bound in axes.model_dump(exclude_none=True).items():
+                if np.any(np.abs(bound) > LAB_SIZE):
+                    raise ExperimentError(path, f"search.{group}.{name}.{axis}", f"{bound} is beyond any lab ({LAB_SIZE:g} m)",
+                                          "give bounds in metres and radians")
+    clearance = experiment.constraints.clearance
+    if clearance is not None and clearance > diagonal:
+        raise ExperimentError(path, "constraints.clearance", f"{clearance:g} m is larger than the workspace ({diagonal:.3g} m across)",
+                              "give it in metres, e.g. 0.2")
+    for index, point in enumerate(experiment.constraints.required_feasible):
+        if not isinstance(point, AttachedPoint) and (np.any(np.array(point) < low) or np.any(np.array(point) > high)):
+            raise ExperimentError(path, f"constraints.required_feasible[{index}]", f"{list(point)} is outside the workspace box "
+                                  f"{list(scene.workspace.min)} to {list(scene.workspace.max)}", "give a D position inside the scene's workspace")

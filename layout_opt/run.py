@@ -37,8 +37,9 @@ def mesh_hashes(scene) -> dict[str, str]:
 
 def run_meta(experiment, settings: RunSettings, space: DesignSpace, optimiser: Optimiser) -> dict:
     """What a resumed run must share with the journal: everything that shapes the proposals,
-    the contents of every mesh included."""
-    shaping = experiment.model_dump(mode="json", exclude={"optimiser"})
+    the contents of every mesh included. Contents, not places: the scene's absolute path is left
+    out, so a project folder moved or copied elsewhere resumes."""
+    shaping = experiment.model_dump(mode="json", exclude={"optimiser", "scene"})
     shaping["scene_sha256"] = hashlib.sha256(Path(experiment.scene).read_bytes()).hexdigest()
     if experiment.paths:  # their rows, as read: a changed path file is another run
         shaping["required_paths_sha256"] = [hashlib.sha256(p.points.tobytes()).hexdigest() for p in experiment.paths]

@@ -30,7 +30,7 @@ _HOME = {  # module -> the names it exports under their own name
     "maps": ("map_mesh", "map_meshes", "write_stl"),
     "path_check": ("check_path",),
     "path_file": ("read_path_csv",),
-    "scene": ("Obstacle", "Scene", "load_scene", "save_scene"),
+    "scene": ("LAB_SIZE", "Obstacle", "Scene", "load_scene", "save_scene"),
     "urdf": ("build_urdf", "joint_configuration"),
     "validation": ("FileModel", "Real", "read_yaml_mapping", "validate"),
 }

@@ -76,8 +76,8 @@ DEFAULT_MAX_POINTS = 4_000_000  # fits this 2-core, 24 GB machine with room to s
 
 def check_grid_size(workspace, max_points: int, file) -> None:
     """Refuse a grid of more than `max_points` points, naming a spacing that fits."""
-    counts = grid_counts(workspace.min, workspace.max, workspace.spacing)
-    total = int(np.prod(counts))
+    steps = np.floor((np.subtract(workspace.max, workspace.min)) / np.asarray(workspace.spacing, float) + GRID_ROUNDING)
+    total = float(np.prod(steps + 1))  # in floats: an absurd grid's count overflows int64 (and wraps)
     if total <= max_points:
         return
     factor = (total / max_points) ** (1 / 3)
@@ -85,5 +85,6 @@ def check_grid_size(workspace, max_points: int, file) -> None:
     while int(np.prod(grid_counts(workspace.min, workspace.max, spacing))) > max_points:
         spacing *= 1.01
     suggestion = ", ".join(f"{s:.3g}" for s in np.ceil(spacing * 1000) / 1000)
-    raise SceneError(file, "workspace.spacing", f"the grid has {total:,} points, more than --max-points {max_points:,}",
+    count = f"{total:,.0f}" if total < 1e15 else f"{total:.3g}"
+    raise SceneError(file, "workspace.spacing", f"the grid has {count} points, more than --max-points {max_points:,}",
                      f"use a spacing of at least [{suggestion}] m, or raise --max-points")

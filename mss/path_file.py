@@ -35,7 +35,7 @@ def read_path_csv(path) -> PathInput:
     """
     path = Path(path)
     if not path.is_file():
-        raise PathFileError(path, "", "file not found", "check the path")
+        raise PathFileError(path, "", "is a folder, not a file" if path.is_dir() else "file not found", "check the path")
     try:
         text = path.read_text(encoding="utf-8-sig")
     except OSError as problem:

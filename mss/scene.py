@@ -306,14 +306,36 @@ def load_scene(path, known=(), progress=None) -> Scene:
     return scene
 
 
+LAB_SIZE = 1e4  # m: no coordinate or length of a lab reaches this (a unit slip; beyond, the maths overflows)
+
+
 def _check_sizes(scene: Scene, path: Path) -> None:
-    """Refuse a cable, platform or rod thicker than the workspace is long (a unit slip, not a lab)."""
+    """Refuse a cable, platform or rod thicker than the workspace is long, and any coordinate or
+    length beyond `LAB_SIZE` (a unit slip, not a lab)."""
     diagonal = float(np.linalg.norm(np.subtract(scene.workspace.max, scene.workspace.min)))
-    for key in ("cable_diameter", "platform_diameter", "coupling_diameter"):
+    for key, value in _lengths(scene):
+        if abs(value) > LAB_SIZE:
+            raise SceneError(path, key, f"{value:g} m is beyond any lab ({LAB_SIZE:g} m)", "give lengths in metres")
+    for key in ("cable_diameter", "platform_diameter", "coupling_diameter", "coupling_offset"):
         value = getattr(scene.mss, key)
         if value is not None and value > diagonal:
             raise SceneError(path, f"mss.{key}", f"{value:g} m is larger than the workspace ({diagonal:.3g} m across)",
-                             "give it in metres, e.g. 0.02")
+                             "give it in metres, e.g. 0.02" if key.endswith("diameter") else "give it in metres, e.g. 0.35")
+
+
+def _lengths(scene: Scene):
+    """(key as in the file, value [m]) of every coordinate and length of the scene."""
+    for index, pulley in enumerate(scene.mss.pulleys):
+        yield from ((f"mss.pulleys[{index}] ({pulley.name}).position", v) for v in pulley.position)
+    for key in ("min", "max", "spacing"):
+        yield from ((f"workspace.{key}", v) for v in getattr(scene.workspace, key))
+    for index, obstacle in enumerate(scene.obstacles):
+        where = f"obstacles[{index}] ({obstacle.name})"
+        yield from ((f"{where}.pose.xyz", v) for v in obstacle.pose.xyz)
+        yield from ((f"{where}.box", v) for v in obstacle.box or ())
+        for kind in ("cylinder", "sphere"):
+            primitive = getattr(obstacle, kind)
+            yield from ((f"{where}.{kind}.{k}", v) for k, v in (primitive.model_dump().items() if primitive else ()))
 
 
 class SceneWarning(UserWarning):
