@@ -163,7 +163,7 @@ def check_sizes(path: Path, experiment: Experiment, scene: Scene) -> None:
         for name, axes in bounds.items():
             for axis, bound in axes.model_dump(exclude_none=True).items():
                 if np.any(np.abs(bound) > LAB_SIZE):
-                    raise ExperimentError(path, f"search.{group}.{name}.{axis}", f"{bound} is beyond any lab ({LAB_SIZE:g} m)",
+                    raise ExperimentError(path, f"search.{group}.{name}.{axis}", f"{np.atleast_1d(bound).tolist()} is beyond any lab ({LAB_SIZE:g} m)",
                                           "give bounds in metres and radians")
     clearance = experiment.constraints.clearance
     if clearance is not None and clearance > diagonal:

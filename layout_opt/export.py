@@ -27,12 +27,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mss import (
-    Evaluator, Scene, build_safe_maps, build_urdf, check_creatable, check_points, evaluate_scene, lab_urdf,
+    Evaluator, Scene, build_safe_maps, build_urdf, check_points, evaluate_scene, lab_urdf,
     load_scene, map_meshes, map_sets, planning_scene_text, save_scene, staged_folder, write_atomic,
     write_text_atomic,
 )
 
 from .errors import CandidateError, OutputFolderError
+from .output_folder import check_output_folder
 from .evaluation_files import json_bytes, summary, write_maps
 from .floorplan import floorplan_png
 from .front_plot import front_png
@@ -79,15 +80,9 @@ def choose_candidate(view: RunView, candidate_id: int | None) -> Candidate:
 
 def check_out_folder(out: Path) -> list[str]:
     """Refuse an unusable --out; return the files a previous export listed there (relative paths)."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise OutputFolderError(f"--out: '{out}' exists and is not a folder; choose another path")
-    check_creatable(out)
-    if not out.is_dir() or not any(out.iterdir()):
+    if not check_output_folder(out, MANIFEST, "export bundle"):
         return []
-    manifest = out / MANIFEST
-    if not manifest.is_file():
-        raise OutputFolderError(f"--out: '{out}' is not empty and holds no export bundle ({MANIFEST}); choose a new or empty folder")
+    manifest = Path(out) / MANIFEST
     try:
         files = json.loads(manifest.read_text())["files"]
         if not all(isinstance(f, str) for f in files):

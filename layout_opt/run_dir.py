@@ -125,10 +125,12 @@ def _refuse_if_in_use(run_dir: Path) -> None:
 def write_info(run_dir: Path, experiment_path: Path, experiment, settings: RunSettings, storage: str | None) -> None:
     """RUN_DIR/run.json: which experiment, scene, settings and journal made the run.
 
-    `storage` is null for the default journal, RUN_DIR/study.db, so that a moved RUN_DIR works.
+    `storage` is null for the default journal, RUN_DIR/study.db, so that a moved RUN_DIR works;
+    the experiment is kept where it is and relative to RUN_DIR, so that a moved project folder works.
     """
     info = {
         "experiment": str(Path(experiment_path).resolve()),
+        "experiment_from_run_dir": os.path.relpath(Path(experiment_path).resolve(), Path(run_dir).resolve()),
         "scene": str(experiment.scene),
         "settings": dataclasses.asdict(settings),
         "storage": storage,
@@ -239,12 +241,15 @@ def open_run(run_dir, progress=None) -> RunView:
     run_dir = Path(run_dir)
     info = read_info(run_dir)
     try:
-        experiment_path = Path(info["experiment"])
+        places = [Path(info["experiment"])]
         settings = RunSettings(**info["settings"])
     except (KeyError, TypeError) as error:
         raise RunDirError(f"{run_dir}/{RUN_INFO}: corrupted (missing or bad key {error}); it was not written by mss-layout optimise") from None
-    if not experiment_path.is_file():
-        raise RunDirError(f"{run_dir}/{RUN_INFO}: the run's experiment {experiment_path} no longer exists; restore it to export this run")
+    if isinstance(info.get("experiment_from_run_dir"), str):  # a project folder moved or copied whole: its own
+        places.insert(0, (run_dir / info["experiment_from_run_dir"]).resolve())
+    experiment_path = next((place for place in places if place.is_file()), None)
+    if experiment_path is None:
+        raise RunDirError(f"{run_dir}/{RUN_INFO}: the run's experiment {places[-1]} no longer exists; restore it to export this run")
     experiment, scene = load_experiment(experiment_path, progress)
     run = Run(experiment, scene, settings)  # as optimise builds it: the same space and optimiser, so the same meta
     space = run.space

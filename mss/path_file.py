@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import InputFileError
+from .scene import LAB_SIZE
 
 COLUMNS = ("x", "y", "z")
 OPTIONAL_COLUMNS = ("t",)
@@ -84,6 +85,10 @@ def rows_one_by_one(path: Path, text: str) -> PathInput:
     points = values[:, [names.index(name) for name in COLUMNS]]
     times = values[:, names.index("t")] if "t" in names else None
     lines = np.array([number for number, _ in data])
+    far = np.argwhere(np.abs(points) > LAB_SIZE)
+    if len(far):
+        row, axis = far[0]
+        raise PathFileError(path, f"line {lines[row]}, column '{COLUMNS[axis]}'", f"{points[row, axis]:g} m is beyond any lab ({LAB_SIZE:g} m)", "write positions in metres")
     if times is not None:
         backwards = np.nonzero(np.diff(times) <= 0)[0]
         if len(backwards):

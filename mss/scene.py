@@ -312,10 +312,10 @@ LAB_SIZE = 1e4  # m: no coordinate or length of a lab reaches this (a unit slip;
 def _check_sizes(scene: Scene, path: Path) -> None:
     """Refuse a cable, platform or rod thicker than the workspace is long, and any coordinate or
     length beyond `LAB_SIZE` (a unit slip, not a lab)."""
-    diagonal = float(np.linalg.norm(np.subtract(scene.workspace.max, scene.workspace.min)))
     for key, value in _lengths(scene):
         if abs(value) > LAB_SIZE:
             raise SceneError(path, key, f"{value:g} m is beyond any lab ({LAB_SIZE:g} m)", "give lengths in metres")
+    diagonal = float(np.linalg.norm(np.subtract(scene.workspace.max, scene.workspace.min)))
     for key in ("cable_diameter", "platform_diameter", "coupling_diameter", "coupling_offset"):
         value = getattr(scene.mss, key)
         if value is not None and value > diagonal:

@@ -20,6 +20,7 @@ Real = Annotated[float, Field(strict=True)]  # a number as written: no string or
 # A name the tool turns into file names and URDF text: letters, digits, _ . - (not first); no '--'.
 Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9_]([A-Za-z0-9_.]|-[A-Za-z0-9_.])*-?$", max_length=64)]
 MAX_NESTING = 40  # mapping/list depth; deeper is not a hand-written file (and would exhaust the stack)
+MAX_VALUES = 1_000_000  # mappings, lists and values, aliases expanded; more is not a hand-written file
 
 _YAML12_FLOAT = re.compile(r"^[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?$")
 
@@ -71,21 +72,26 @@ def read_yaml_mapping(path: Path, error: type[InputFileError], expected: str) ->
         raise error(path, "", "not a UTF-8 text file", "give a YAML file") from None
     if not isinstance(raw, dict):
         raise error(path, "", f"the file must hold a YAML mapping ({expected})")
-    if _depth(raw) > MAX_NESTING:
+    depth, values = _size(raw)
+    if depth > MAX_NESTING:
         raise error(path, "", f"nested more than {MAX_NESTING} levels deep", "a scene or experiment needs only a few levels")
+    if values > MAX_VALUES:
+        raise error(path, "", f"holds more than {MAX_VALUES:,} values (YAML aliases expanded)", "write the file without repeating aliases")
     return raw
 
 
-def _depth(node) -> int:
-    """Nesting depth of mappings and lists, without recursion."""
-    deepest, stack = 0, [(node, 1)]
-    while stack:
+def _size(node) -> tuple[int, int]:
+    """(nesting depth of mappings and lists, number of values with aliases expanded), without
+    recursion; the count stops past `MAX_VALUES` (an alias bomb expands to billions)."""
+    deepest, values, stack = 0, 0, [(node, 1)]
+    while stack and values <= MAX_VALUES:
         node, depth = stack.pop()
         children = node.values() if isinstance(node, dict) else node if isinstance(node, list) else ()
         deepest = max(deepest, depth)
+        values += 1 + len(children)
         if depth <= MAX_NESTING:
             stack.extend((child, depth + 1) for child in children if isinstance(child, (dict, list)))
-    return deepest
+    return deepest, values
 
 
 def validate(model: type[BaseModel], raw: dict, path: Path, error: type[InputFileError]):

@@ -21,10 +21,9 @@ def register(sub):
 
 def run(args, console: Console) -> Outcome:
     from ..compare import compare, read_side, write_comparison
-    from ..errors import UsageError
+    from ..output_folder import check_output_folder
 
-    if args.out.exists() and not args.out.is_dir():
-        raise UsageError(f"--out: '{args.out}' exists and is not a folder; choose another path")
+    check_output_folder(args.out, "comparison.json", "comparison")
     a = read_side(args.a, "A")  # the evaluator stack is imported here
     comparison = compare(a, read_side(args.b, "B", known=a.scene.mesh_bodies()))  # a mesh of both sides parsed once
 

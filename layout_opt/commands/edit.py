@@ -1,5 +1,6 @@
 """`mss-layout edit`: the interactive layout editor in the browser (viser)."""
 
+import socket
 from pathlib import Path
 
 from rich.console import Console
@@ -20,6 +21,10 @@ def register(sub):
 def run(args, console: Console) -> int:
     if not 0 <= args.port <= 65535:
         raise UsageError(f"--port: {args.port} is not a port number (0-65535)")
+    try:  # viser would retry a host it cannot bind on port after port, for ever
+        socket.create_server((args.host, 0)).close()
+    except OSError as error:
+        raise UsageError(f"--host: cannot serve on '{args.host}' ({error.strerror or error}); give an address of this machine, e.g. 127.0.0.1 or 0.0.0.0") from None
     if args.source.is_dir():
         scene, experiment, save_as = _open_candidate(args)
         original = None

@@ -7,9 +7,10 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from mss import DEFAULT_MAX_POINTS, check_creatable, check_grid_size, staged_folder
+from mss import DEFAULT_MAX_POINTS, check_grid_size, staged_folder
 
 from ..errors import UsageError
+from ..output_folder import check_output_folder
 from .outcome import Outcome, add_json_flag
 
 
@@ -55,9 +56,7 @@ def run(args, console: Console) -> Outcome:
         raise UsageError(f"--inflate: {args.inflate:g} m is more than the workspace is long ({extent:g} m); give a margin of a few cm")
     if args.maps == "safe" and (args.inflate > 0 or args.collision_map == "exact"):
         raise UsageError("--inflate and --collision-map apply to grid maps only; add --maps grid (safe maps contain the exact collision map)")
-    if args.out.exists() and not args.out.is_dir():
-        raise UsageError(f"--out: '{args.out}' exists and is not a folder; choose another path")
-    check_creatable(args.out)
+    check_output_folder(args.out, "timing.json", "evaluate output")
     from mss import evaluate_scene  # the evaluator stack, once the input is known to be good
 
     from ..evaluation_files import summary, write_evaluation

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import psutil
 
@@ -22,15 +23,27 @@ from tests.layout_opt.test_kill import _optimise
 ENV = os.environ | {"PYTHONPATH": os.getcwd()}
 
 
+def _mapped(pid: int, library: str) -> bool:
+    try:
+        return library in Path(f"/proc/{pid}/maps").read_text()
+    except OSError:  # the process is gone
+        return True
+
+
 def test_ctrl_c_during_the_imports_exits_130_without_a_traceback(tmp_path):
+    """Sent once numpy's library is loaded, so the heavy imports are under way however loaded the
+    machine is (a fixed delay sent it, under load, while Python itself was still starting: its own
+    startup, before any of this program runs, ends on Ctrl-C with signal 2 instead)."""
     experiment = write_experiment(tmp_path)
     command = [sys.executable, "-m", "layout_opt.cli", "optimise", str(experiment), "--out", str(tmp_path / "run")]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=ENV, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    time.sleep(0.3)  # python is up, the heavy imports (numpy, trimesh, optuna) are under way
+    while not _mapped(process.pid, "_multiarray_umath"):
+        time.sleep(0.005)
     process.send_signal(signal.SIGINT)
     assert process.wait(timeout=60) == 130
     stderr = process.stderr.read().decode()
     assert "Traceback" not in stderr and stderr.count("\n") == 1 and "interrupted" in stderr
+    assert not (tmp_path / "run").exists()
 
 
 def test_ctrl_c_inside_a_journal_read_exits_130_with_the_hint_and_resumes(tmp_path, capsys, monkeypatch):

@@ -1,0 +1,172 @@
+"""Values at their extremes, as an adversarial user types them (issue 18): every one refused in one
+line in the file's words (no pydantic wording) saying what to do, exit 2, nothing written.
+
+Each refusal comes before any evaluation, so the table is cheap; the catalogue of other bad inputs
+is in tests/test_bad_inputs.py.
+"""
+
+import shutil
+import signal
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from layout_opt.cli import main
+from tests.helpers import edited, folder_digest, scene_dict, write_scene
+from tests.layout_opt.conftest import SMALL_EXPERIMENT, write_experiment
+from tests.layout_opt.test_interrupts import ENV
+from tests.test_bad_inputs import _refused
+
+PYDANTIC_WORDS = ("Input should", "constrained-float", "lax-or-strict", "<class", "instance of", "after validation")
+
+
+@pytest.mark.parametrize("keys, value, expected", [
+    (("mss", "cable_diameter"), True, "mss.cable_diameter: true is not a number (write a number"),
+    (("mss", "cable_diameter"), None, "mss.cable_diameter: an empty value is not a number"),
+    (("mss", "cable_diameter"), -1.0, "mss.cable_diameter: -1.0 is out of range (give a value above 0"),
+    (("mss", "platform_diameter"), float("nan"), "mss.platform_diameter: nan is not a finite number (give a finite number"),
+    (("mss", "suspension_force"), float("inf"), "mss.suspension_force: inf is not a finite number"),
+    (("mss", "suspension_force"), [400.0, 500.0, 600.0], "mss.suspension_force: has 3 item(s) (give at most 2)"),
+    (("mss", "coupling_offset"), 1e300, "mss.coupling_offset: 1e+300 m is larger than the workspace (7.84 m across)"),  # numpy overflowed
+    (("mss", "pulleys", 0, "position", 2), 1e300, "mss.pulleys[0] (p1).position: 1e+300 m is beyond any lab"),
+    (("mss", "pulleys"), "three", "mss.pulleys: three is not a list"),
+    (("workspace", "max", 2), 1e300, "workspace.max: 1e+300 m is beyond any lab"),  # was a ZeroDivisionError
+    (("workspace", "spacing"), [1e-6, 1e-6, 1e-6], "workspace.spacing: the grid has 6.88e+19 points"),  # was a numpy ValueError
+    (("obstacles", 1, "box", 1), 1e300, "obstacles[1] (table).box: 1e+300 m is beyond any lab"),
+    (("obstacles", 0, "pose", "xyz", 0), -1e300, "obstacles[0] (block).pose.xyz: -1e+300 m is beyond any lab"),
+    (("obstacles", 1, "pose", "xyz"), [1.0, 2.0], "obstacles[1] (table).pose.xyz: has 2 value(s), needs 3 (give 3 values"),
+    (("obstacles", 0, "mesh"), 5, "obstacles[0] (block).mesh: 5 is not a file path"),
+    (("obstacles", 1, "pose"), "here", "obstacles[1] (table).pose: here is not a mapping of keys (write it as key: value with keys xyz, rpy)"),
+    (("obstacles",), {"block": 1}, "obstacles: a mapping is not a list"),
+    (("name",), [1], "name: a list is not text"),
+])
+def test_a_bad_scene_value_is_refused_in_the_files_words(tmp_path, capsys, keys, value, expected):
+    scene = write_scene(tmp_path, edited(scene_dict(), keys, value))
+    err = _refused(["evaluate", scene, "--out", tmp_path / "out"], capsys, expected, tmp_path, out=tmp_path / "out")
+    assert not any(word in err for word in PYDANTIC_WORDS), err
+
+
+@pytest.mark.parametrize("keys, value, expected", [
+    (("optimiser", "budget"), 2.5, "optimiser.budget: 2.5 is not a whole number"),
+    (("optimiser", "method"), "cma", "optimiser.method: 'cma' is not one of the choices (did you mean 'cmaes'?"),
+    (("constraints", "required_paths"), [{"file": "path.csv", "point": "X"}], "constraints.required_paths[0].point: 'X' is not one of the choices (use one of: D, E)"),
+    (("search", "obstacles", "block", "x"), [-1e300, 1e300], "search.obstacles.block.x: [-1e+300, 1e+300] is beyond any lab"),
+    (("search", "obstacles", "block", "x"), [1.0, 2.0, 3.0], "search.obstacles.block.x: has 3 item(s)"),
+    (("constraints", "clearance"), 1e9, "constraints.clearance: 1e+09 m is larger than the workspace"),  # ran, every layout rejected
+    (("constraints", "required_feasible"), [[100.0, 0.0, 0.0]], "constraints.required_feasible[0]: [100.0, 0.0, 0.0] is outside the workspace box"),
+    (("scene",), "meshes", "is a folder, not a file"),
+])
+def test_a_bad_experiment_value_is_refused_before_the_run_dir_exists(tmp_path, capsys, keys, value, expected):
+    experiment = write_experiment(tmp_path, edited(SMALL_EXPERIMENT, keys, value))
+    err = _refused(["optimise", experiment, "--out", tmp_path / "run"], capsys, expected, tmp_path, out=tmp_path / "run")
+    assert not any(word in err for word in PYDANTIC_WORDS), err
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["optimise", "x.yaml", "--out", "run", "--budget", "ten"], "mss-layout optimise: error: argument --budget: invalid int value: 'ten' (see mss-layout optimise --help)"),
+    (["optimise", "x.yaml", "--out", "run", "--method", "cma"], "argument --method: invalid choice: 'cma'"),
+    (["evaluate", "x.yaml", "--out", "o", "--inflate", "abc"], "argument --inflate: invalid float value: 'abc'"),
+    (["optimise", "x.yaml", "--out", "run", "--budgett", "3"], "mss-layout: error: unrecognized arguments: --budgett 3"),
+    (["frobnicate"], "argument COMMAND: invalid choice: 'frobnicate'"),
+])
+def test_a_bad_flag_is_refused_in_one_line_without_the_usage(tmp_path, capsys, monkeypatch, argv, expected):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and err.count("\n") == 1 and expected in err and "usage:" not in err, err
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_project_folder_moved_whole_resumes_and_exports(tmp_path, capsys):
+    """Run identity is made of contents, not places: the copy of a project folder (experiment,
+    scene, meshes and RUN_DIR) resumes and exports (the scene's absolute path was in the hash)."""
+    experiment = write_experiment(tmp_path / "first", edited(SMALL_EXPERIMENT, ("optimiser", "budget"), 2))
+    assert main(["optimise", str(experiment), "--out", str(tmp_path / "first" / "run"), "--no-record"]) == 0
+    shutil.copytree(tmp_path / "first", tmp_path / "moved")
+    shutil.rmtree(tmp_path / "first")
+    moved = tmp_path / "moved"
+    capsys.readouterr()
+    assert main(["optimise", str(moved / "experiment.yaml"), "--out", str(moved / "run"), "--resume", "--no-record"]) == 0
+    assert len((moved / "run" / "candidates.csv").read_text().splitlines()) == 1 + 2
+    assert main(["export", str(moved / "run"), "--out", str(tmp_path / "bundle"), "--maps", "grid"]) == 0
+    assert yaml.safe_load((tmp_path / "bundle" / "scene.yaml").read_text())["name"] == "test-lab"
+
+
+CTRL_C_WHILE_PARSING = """
+import os, signal, sys
+from layout_opt import cli
+cli.build_parser = lambda: os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C lands while the command line is read
+sys.exit(cli.main(["optimise", "x.yaml", "--out", "run", "--json"]))
+"""
+
+CTRL_C_IN_A_CALLBACK = """
+import os, signal, sys
+from layout_opt import cli
+
+class Dropped:
+    def __del__(self):  # Ctrl-C lands in a finaliser, where Python would print and swallow it
+        os.kill(os.getpid(), signal.SIGINT)
+
+def run(args, console):
+    Dropped()
+    return 0
+
+import layout_opt.commands.urdf
+layout_opt.commands.urdf.run = run
+sys.exit(cli.main(["urdf", "scene.yaml", "-o", "mss.urdf"]))
+"""
+
+
+@pytest.mark.parametrize("script, stdout", [(CTRL_C_WHILE_PARSING, '"exit_status": 130'), (CTRL_C_IN_A_CALLBACK, "")])
+def test_ctrl_c_before_or_around_the_command_exits_130_in_one_line(tmp_path, script, stdout):
+    process = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=120,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    assert process.returncode == 130, process.stderr
+    assert process.stderr.count("\n") == 1 and "interrupted" in process.stderr and "Traceback" not in process.stderr, process.stderr
+    assert stdout in process.stdout and not list(tmp_path.iterdir())
+
+
+def test_a_changed_required_point_outside_the_box_names_the_box(tmp_path, capsys):
+    experiment = write_experiment(tmp_path, edited(SMALL_EXPERIMENT, ("constraints", "required_feasible"), [[2.0, 2.0, 9.0]]))
+    before = folder_digest(tmp_path)
+    err = _refused(["optimise", experiment, "--out", tmp_path / "run"], capsys, "[0.0, 0.0, 0.5] to [5.5, 5.0, 3.0]", tmp_path)
+    assert "give a D position inside the scene's workspace" in err and folder_digest(tmp_path) == before
+
+
+ALIAS_BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{name}: &{name} [{', '.join([f'*{previous}'] * 9)}]\n" for previous, name in zip("abcdefg", "bcdefgh"))
+
+
+@pytest.mark.parametrize("command", ["evaluate", "optimise"])
+def test_a_yaml_alias_bomb_is_refused_without_expanding_it(tmp_path, capsys, command):
+    """Nine aliases of nine, eight deep: 43 million values, which hung the depth check."""
+    write_scene(tmp_path)
+    bomb = tmp_path / "bomb.yaml"
+    bomb.write_text(ALIAS_BOMB)
+    _refused([command, bomb, "--out", tmp_path / "out"], capsys, ("bomb.yaml: holds more than 1,000,000 values", "aliases"), tmp_path, out=tmp_path / "out")
+
+
+@pytest.mark.parametrize("command, marker", [("evaluate", "timing.json"), ("compare", "comparison.json")])
+def test_an_out_folder_of_something_else_is_refused(tmp_path, capsys, command, marker):
+    """evaluate and compare wrote their files into any folder (a RUN_DIR, a bundle, meshes/),
+    replacing files of the same name; as export, they now take a new, empty or own folder only."""
+    scene = write_scene(tmp_path)
+    other = tmp_path / "meshes"
+    argv = ["evaluate", scene] if command == "evaluate" else ["compare", scene, scene]
+    _refused([*argv, "--out", other], capsys, (f"--out: '{other}' is not empty and holds no", marker), tmp_path)
+
+
+def test_a_path_beyond_any_lab_is_refused(tmp_path, capsys):
+    scene = write_scene(tmp_path)
+    path = tmp_path / "path.csv"
+    path.write_text("x,y,z\n1e300,1,1.5\n2,2,1.5\n")  # was an OverflowError deep in the check
+    _refused(["check-path", scene, path], capsys, "path.csv: line 2, column 'x': 1e+300 m is beyond any lab", tmp_path)
+    _refused(["check-path", scene, tmp_path / "meshes"], capsys, "meshes: is a folder, not a file", tmp_path)
+
+
+def test_an_editor_host_that_cannot_be_served_is_refused(tmp_path, capsys):
+    """viser retried such a host port after port, for ever."""
+    _refused(["edit", write_scene(tmp_path), "--host", "999.1.1.1"], capsys, ("--host: cannot serve on '999.1.1.1'", "127.0.0.1"), tmp_path)
