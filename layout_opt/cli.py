@@ -131,10 +131,18 @@ def _main(argv, interrupts: _Interrupts) -> tuple:
         except (MssError, OSError) as error:
             if args.debug:
                 raise
+            if interrupts.noticed:  # a consequence of the Ctrl-C, not of the input
+                raise KeyboardInterrupt from None
             print(f"mss-layout {command}: error: {_one_line(error)}", file=sys.stderr)
             outcome = Outcome(EXIT_BAD_INPUT, {"error": _one_line(error)})
         status, result = outcome if isinstance(outcome, tuple) else (outcome, {})
     except KeyboardInterrupt:
+        status, result = _interrupted(command)
+    except Exception:
+        if not interrupts.noticed or "--debug" in (sys.argv if argv is None else argv):
+            raise
+        # A library swallowed the Ctrl-C in its import (scipy, half imported, then fails with a
+        # NameError or an ImportError): the interrupt, not a bug, ended the command.
         status, result = _interrupted(command)
     return status, command, as_json, result, handles_ctrl_c
 

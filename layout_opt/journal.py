@@ -158,7 +158,10 @@ class Journal:
                 if racing and attempt < OPEN_ATTEMPTS - 1:  # another driver created the schema at the same moment
                     time.sleep(0.2 * (attempt + 1))
                     continue
-                raise RunDirError(f"{storage_url}: not a readable mss-layout journal ({database_problem(error)}); use a new RUN_DIR") from None
+                problem = database_problem(error)
+                if "disk is full" in problem:
+                    raise RunDirError(f"{storage_url}: cannot be written ({problem}); free disk space and run the command again") from None
+                raise RunDirError(f"{storage_url}: not a readable mss-layout journal ({problem}); use a new RUN_DIR") from None
         if stored is None:
             if read_only:
                 raise RunDirError(f"{storage_url}: the journal names no run (no meta); it was not written by mss-layout optimise")

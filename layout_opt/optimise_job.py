@@ -180,7 +180,7 @@ def _optimise(experiment_path, run_dir, overrides, resume, console, record, max_
                 recorder.close()
         return _finish(run, run_dir, candidates, console)
     finally:
-        lock.close()
+        files.release(lock)
 
 
 def _journal_empty(run: "Run") -> bool:

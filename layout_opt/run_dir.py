@@ -89,19 +89,35 @@ def check_writable(run_dir: Path) -> None:
 
 def _lock(run_dir: Path):
     """An exclusive lock on RUN_DIR/run.lock, held while the returned file is open (a killed
-    process releases it with its file descriptors)."""
-    handle = open(run_dir / LOCK_NAME, "a+")
-    try:
-        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        handle.seek(0)
-        holder = handle.read()
-        handle.close()
-        raise _in_use(run_dir, holder) from None
+    process releases it with its file descriptors). The file exists while the lock is held only
+    (`release` removes it), so a refused or finished command leaves RUN_DIR as it was."""
+    path = run_dir / LOCK_NAME
+    while True:
+        handle = open(path, "a+")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read()
+            handle.close()
+            raise _in_use(run_dir, holder) from None
+        try:
+            if os.stat(path).st_ino == os.fstat(handle.fileno()).st_ino:
+                break
+        except FileNotFoundError:
+            pass
+        handle.close()  # its holder released and removed it meanwhile: lock the file there now
     handle.truncate(0)
     handle.write(f"mss-layout process {os.getpid()} on {socket.gethostname()}\n")
     handle.flush()
     return handle
+
+
+def release(lock) -> None:
+    """Let go of RUN_DIR's lock: remove its file, then close it (in that order, so that a process
+    that opened the file meanwhile finds it removed and locks a new one)."""
+    Path(lock.name).unlink(missing_ok=True)
+    lock.close()
 
 
 def _in_use(run_dir: Path, lock_text: str) -> RunDirError:

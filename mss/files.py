@@ -55,6 +55,10 @@ def write_atomic(path, content: bytes) -> None:
     try:
         temporary.write_bytes(content)
         os.replace(temporary, path)
+    except OSError as error:  # a full disk names no file, or the temporary one: name the target
+        if error.filename in (None, str(temporary)):
+            error.filename = str(path)
+        raise
     finally:
         temporary.unlink(missing_ok=True)
 
@@ -105,9 +109,11 @@ def staged_folder(target, last: tuple[str, ...] = ()):
         for relative in sorted(files, key=lambda r: str(r) in last):
             (target / relative).parent.mkdir(parents=True, exist_ok=True)
             os.replace(staging / relative, target / relative)
-    except BaseException:
+    except BaseException as error:
         if created is not None:
             shutil.rmtree(created, ignore_errors=True)
+        if isinstance(error, OSError) and isinstance(error.filename, str) and error.filename.startswith(str(staging)):
+            error.filename = str(target) + error.filename[len(str(staging)):]  # the file as it would be in place
         raise
     finally:
         shutil.rmtree(staging, ignore_errors=True)

@@ -6,9 +6,11 @@ is in tests/test_bad_inputs.py.
 """
 
 import shutil
+import sqlite3
 import signal
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import yaml
@@ -80,9 +82,10 @@ def test_a_bad_flag_is_refused_in_one_line_without_the_usage(tmp_path, capsys, m
     assert not list(tmp_path.iterdir())
 
 
-def test_a_project_folder_moved_whole_resumes_and_exports(tmp_path, capsys):
+def test_a_project_folder_moved_whole_resumes_and_exports_and_a_changed_mesh_is_refused(tmp_path, capsys):
     """Run identity is made of contents, not places: the copy of a project folder (experiment,
-    scene, meshes and RUN_DIR) resumes and exports (the scene's absolute path was in the hash)."""
+    scene, meshes and RUN_DIR) resumes and exports (the scene's absolute path was in the hash). A
+    refused resume leaves RUN_DIR byte for byte as it was (it rewrote run.lock)."""
     experiment = write_experiment(tmp_path / "first", edited(SMALL_EXPERIMENT, ("optimiser", "budget"), 2))
     assert main(["optimise", str(experiment), "--out", str(tmp_path / "first" / "run"), "--no-record"]) == 0
     shutil.copytree(tmp_path / "first", tmp_path / "moved")
@@ -93,6 +96,10 @@ def test_a_project_folder_moved_whole_resumes_and_exports(tmp_path, capsys):
     assert len((moved / "run" / "candidates.csv").read_text().splitlines()) == 1 + 2
     assert main(["export", str(moved / "run"), "--out", str(tmp_path / "bundle"), "--maps", "grid"]) == 0
     assert yaml.safe_load((tmp_path / "bundle" / "scene.yaml").read_text())["name"] == "test-lab"
+    assert not (moved / "run" / "run.lock").exists()  # there while a process works in RUN_DIR only
+    capsys.readouterr()
+    (moved / "meshes" / "block.stl").write_bytes((moved / "meshes" / "block.stl").read_bytes()[:-4] + b"\x01\x00\x00\x00")
+    _refused(["optimise", moved / "experiment.yaml", "--out", moved / "run", "--resume"], capsys, "the mesh file of block (its contents)", moved / "run")
 
 
 CTRL_C_WHILE_PARSING = """
@@ -120,7 +127,26 @@ sys.exit(cli.main(["urdf", "scene.yaml", "-o", "mss.urdf"]))
 """
 
 
-@pytest.mark.parametrize("script, stdout", [(CTRL_C_WHILE_PARSING, '"exit_status": 130'), (CTRL_C_IN_A_CALLBACK, "")])
+CTRL_C_SWALLOWED_THEN_A_NAME_ERROR = """
+import os, signal, sys
+from layout_opt import cli
+
+def run(args, console):
+    try:  # as a library's optional import catches BaseException (scipy.ndimage was left half imported)
+        os.kill(os.getpid(), signal.SIGINT)
+    except BaseException:
+        pass
+    raise NameError("name '_ndimage_api' is not defined")
+
+import layout_opt.commands.urdf
+layout_opt.commands.urdf.run = run
+sys.exit(cli.main(["urdf", "scene.yaml", "-o", "mss.urdf"]))
+"""
+
+
+@pytest.mark.parametrize("script, stdout", [
+    (CTRL_C_WHILE_PARSING, '"exit_status": 130'), (CTRL_C_IN_A_CALLBACK, ""), (CTRL_C_SWALLOWED_THEN_A_NAME_ERROR, ""),
+])
 def test_ctrl_c_before_or_around_the_command_exits_130_in_one_line(tmp_path, script, stdout):
     process = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=120,
                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
@@ -170,3 +196,44 @@ def test_a_path_beyond_any_lab_is_refused(tmp_path, capsys):
 def test_an_editor_host_that_cannot_be_served_is_refused(tmp_path, capsys):
     """viser retried such a host port after port, for ever."""
     _refused(["edit", write_scene(tmp_path), "--host", "999.1.1.1"], capsys, ("--host: cannot serve on '999.1.1.1'", "127.0.0.1"), tmp_path)
+
+
+def test_a_full_disk_names_the_file_that_did_not_fit(tmp_path, capsys, monkeypatch):
+    """The OSError of a full disk names no file (it comes from the write, not the open): the
+    refusal named none; now the file as it would be in place, not the temporary one."""
+    scene = write_scene(tmp_path)
+    original = Path.write_bytes
+
+    def full(path, data):
+        if path.name.endswith(".stl") or ".stl.tmp-" in path.name:
+            raise OSError(28, "No space left on device")
+        return original(path, data)
+
+    monkeypatch.setattr(Path, "write_bytes", full)
+    err = _refused(["evaluate", scene, "--out", tmp_path / "out", "--maps", "grid"], capsys, "No space left on device", tmp_path, out=tmp_path / "out")
+    assert f"{tmp_path / 'out'}/" in err and ".stl:" in err and ".partial-" not in err and ".tmp-" not in err, err
+
+
+def test_a_full_disk_while_the_journal_is_made_says_so(tmp_path, capsys, monkeypatch):
+    """It was 'not a readable mss-layout journal ... use a new RUN_DIR'."""
+    import sqlalchemy
+
+    from layout_opt.journal import Journal
+
+    def full(self, storage_url, read_only=False):
+        raise sqlalchemy.exc.OperationalError("CREATE TABLE studies", {}, sqlite3.OperationalError("database or disk is full"))
+
+    monkeypatch.setattr(Journal, "_open", full)
+    experiment = write_experiment(tmp_path)
+    _refused(["optimise", experiment, "--out", tmp_path / "run"], capsys, ("cannot be written (database or disk is full)", "free disk space"),
+             tmp_path, out=tmp_path / "run")
+
+
+def test_bench_refuses_a_json_file_it_could_not_write_before_timing(tmp_path, capsys, monkeypatch):
+    """It timed for minutes, then failed to write the figures."""
+    import os
+
+    folder = tmp_path / "read-only"
+    folder.mkdir()
+    monkeypatch.setattr(os, "access", lambda path, mode: not (mode & os.W_OK and Path(path) == folder))
+    _refused(["bench", "--quick", "--json", folder / "bench.json"], capsys, (str(folder), "folder is not writable"), tmp_path)

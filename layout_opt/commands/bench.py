@@ -11,7 +11,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from mss import DEFAULT_MAX_POINTS, check_grid_size
+from mss import DEFAULT_MAX_POINTS, check_creatable, check_grid_size
 
 from ..errors import UsageError
 
@@ -44,6 +44,8 @@ def run(args, console: Console) -> int:
         raise UsageError(f"--max-points: must be at least 1, got {args.max_points}")
     if args.json is not None and (args.json.is_dir() or not args.json.parent.is_dir()):
         raise UsageError(f"--json: '{args.json}' must be a file path in an existing folder (not a folder)")
+    if args.json is not None:
+        check_creatable(args.json)  # a read-only folder is refused now, not after minutes of timing
     if args.scene is None:
         if not DEFAULT_SCENE.is_file():
             raise UsageError("SCENE: this installed copy has no bundled lab (it is in the repository's scenes/); give a scene file")
