@@ -7,6 +7,7 @@ larger `--budget` extends the run, said so). RUN_DIR is locked while a process w
 refusal leaves no RUN_DIR behind, and an existing one as it was.
 """
 
+import collections
 import dataclasses
 import os
 import sys
@@ -227,7 +228,9 @@ def _finish(run: "Run", run_dir: Path, candidates, console: Console) -> Outcome:
     evaluated = sum(c.evaluated for c in candidates)
     result = {"run_dir": str(run_dir), "candidates": len(candidates), "evaluated": evaluated, "rejected": len(candidates) - evaluated}
     if best is None:
-        console.print("no candidate met the constraints; nothing written to best/")
+        broke = collections.Counter(c.status.partition(":")[2] for c in candidates if ":" in c.status)
+        reasons = ", ".join(f"{count} broke {name}" for name, count in broke.most_common())
+        console.print(f"no candidate met the constraints ({reasons}); nothing written to best/", markup=False, highlight=False)
         return Outcome(1, result | {"best": None})
     data = files.write_best(run_dir, run.space.layout(best.values, baseline=best.id == 0), best, candidates[0])
     ratio, baseline = data["improvement_ratio"], data["baseline_volume_m3"]

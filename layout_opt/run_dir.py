@@ -167,7 +167,7 @@ def read_info(run_dir: Path) -> dict:
         RunSettings(**info["settings"])
         return info
     except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as error:
-        raise RunDirError(f"{path}: corrupted ({type(error).__name__}: {error}); the journal {STUDY_FILE} may still be intact") from None
+        raise RunDirError(f"{path}: corrupted ({type(error).__name__}: {error}); restore it from a copy (the journal {STUDY_FILE} may still be intact), or start a new RUN_DIR") from None
 
 
 @contextmanager

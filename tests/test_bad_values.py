@@ -5,6 +5,7 @@ Each refusal comes before any evaluation, so the table is cheap; the catalogue o
 is in tests/test_bad_inputs.py.
 """
 
+import json
 import shutil
 import sqlite3
 import signal
@@ -237,3 +238,27 @@ def test_bench_refuses_a_json_file_it_could_not_write_before_timing(tmp_path, ca
     folder.mkdir()
     monkeypatch.setattr(os, "access", lambda path, mode: not (mode & os.W_OK and Path(path) == folder))
     _refused(["bench", "--quick", "--json", folder / "bench.json"], capsys, (str(folder), "folder is not writable"), tmp_path)
+
+
+@pytest.mark.parametrize("settings", [{"budget": "x"}, {"seed": 1.5}, {"method": None}, {"workers": True}])
+def test_a_hand_edited_run_json_is_refused_by_resume_and_export(tmp_path, capsys, settings):
+    """A budget of "x" in run.json was a TypeError in the progress line, after the run started."""
+    experiment = write_experiment(tmp_path)
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / "study.db").write_bytes(b"")
+    stored = {"method": "cmaes", "budget": 4, "seed": 3, "workers": 1} | settings
+    (run_dir / "run.json").write_text(json.dumps({"experiment": str(experiment), "settings": stored, "storage": None}))
+    expected = ("run.json: corrupted (TypeError:", "restore it from a copy")
+    _refused(["optimise", experiment, "--out", run_dir, "--resume"], capsys, expected, tmp_path)
+    _refused(["export", run_dir, "--out", tmp_path / "bundle"], capsys, expected, tmp_path, out=tmp_path / "bundle")
+
+
+def test_a_run_where_nothing_fits_names_the_constraint(tmp_path, capsys):
+    """Every layout breaks the floor (smaller than the block): the run ends with status 1 and
+    says which constraint broke how often, not only that none was met."""
+    tiny_floor = edited(SMALL_EXPERIMENT, ("constraints", "floor"), {"min": [0.0, 0.0], "max": [0.5, 0.5]})
+    experiment = write_experiment(tmp_path, edited(tiny_floor, ("optimiser", "budget"), 1))
+    assert main(["optimise", str(experiment), "--out", str(tmp_path / "run"), "--no-record"]) == 1
+    out = capsys.readouterr().out
+    assert "no candidate met the constraints (" in out and "broke floor" in out and "Traceback" not in out
