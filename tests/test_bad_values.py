@@ -262,3 +262,10 @@ def test_a_run_where_nothing_fits_names_the_constraint(tmp_path, capsys):
     assert main(["optimise", str(experiment), "--out", str(tmp_path / "run"), "--no-record"]) == 1
     out = capsys.readouterr().out
     assert "no candidate met the constraints (" in out and "broke floor" in out and "Traceback" not in out
+
+
+def test_an_rrd_under_a_file_is_refused_before_the_outputs_are_written(tmp_path, capsys):
+    """It was refused after summary.json and the maps were written."""
+    scene = write_scene(tmp_path)
+    _refused(["evaluate", scene, "--out", tmp_path / "out", "--maps", "grid", "--rrd", scene / "x.rrd"], capsys,
+             (f"{scene}: a file, so", "x.rrd"), tmp_path, out=tmp_path / "out")

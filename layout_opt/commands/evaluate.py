@@ -7,7 +7,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from mss import DEFAULT_MAX_POINTS, check_grid_size, staged_folder
+from mss import DEFAULT_MAX_POINTS, check_creatable, check_grid_size, staged_folder
 
 from ..errors import UsageError
 from ..output_folder import check_output_folder
@@ -46,6 +46,8 @@ def run(args, console: Console) -> Outcome:
         raise UsageError("--inflate: applies to grid maps only; with --collision-map exact leave it at 0")
     if args.rrd is not None and (args.rrd.is_dir() or args.rrd.suffix != ".rrd"):
         raise UsageError(f"--rrd: '{args.rrd}' must be a file path ending in .rrd (not a folder)")
+    if args.rrd is not None:
+        check_creatable(args.rrd)  # refused now, not after the outputs were written
     from ..progress import mesh_progress
 
     with mesh_progress(console) as progress:
