@@ -44,7 +44,12 @@ def read_path_csv(path) -> PathInput:
     except UnicodeDecodeError:
         raise PathFileError(path, "", "not a UTF-8 text file", "give a CSV file with a header x,y,z") from None
     plain = plain_rows(text)
-    return plain if plain is not None else rows_one_by_one(path, text)
+    read = plain if plain is not None else rows_one_by_one(path, text)
+    far = np.argwhere(np.abs(read.points) > LAB_SIZE)
+    if len(far):
+        row, axis = far[0]
+        raise PathFileError(path, f"line {read.lines[row]}, column '{COLUMNS[axis]}'", f"{read.points[row, axis]:g} m is beyond any lab ({LAB_SIZE:g} m)", "write positions in metres")
+    return read
 
 
 def rows_one_by_one(path: Path, text: str) -> PathInput:
@@ -85,10 +90,6 @@ def rows_one_by_one(path: Path, text: str) -> PathInput:
     points = values[:, [names.index(name) for name in COLUMNS]]
     times = values[:, names.index("t")] if "t" in names else None
     lines = np.array([number for number, _ in data])
-    far = np.argwhere(np.abs(points) > LAB_SIZE)
-    if len(far):
-        row, axis = far[0]
-        raise PathFileError(path, f"line {lines[row]}, column '{COLUMNS[axis]}'", f"{points[row, axis]:g} m is beyond any lab ({LAB_SIZE:g} m)", "write positions in metres")
     if times is not None:
         backwards = np.nonzero(np.diff(times) <= 0)[0]
         if len(backwards):
