@@ -5,21 +5,27 @@ Candidate id = trial number. A generation's proposals are written first, in one 
 evaluated candidate is then completed in one transaction (its attributes, value and state, so a
 kill leaves it either WAITING, and it is simply re-run, or complete). Replaying the study gives every finished candidate,
 and the proposals still owed an evaluation, so a run killed at any moment resumes losing nothing.
+
+The rows are Optuna's own (`optuna.storages._rdb.models`: the tables RDBStorage reads, so Optuna and
+optuna-dashboard read the study as any other), written and read a table at a time: Optuna's
+per-attribute calls cost about 20 queries per candidate. A journal with one writer (the sole
+driver of RUN_DIR/study.db) is kept in SQLite's write-ahead log mode while it runs, one fsync per
+commit instead of several, and is a single file again once `close`d.
 """
 
+import dataclasses
+import json
 import time
 import warnings
-from contextlib import contextmanager
-from datetime import datetime
+from datetime import datetime, timezone
 from dataclasses import dataclass, field
 from urllib.parse import quote
 
 import optuna
 import sqlalchemy
-from optuna.distributions import FloatDistribution
-from optuna.exceptions import UpdateFinishedTrialError
-from optuna.storages._rdb import models  # the tables behind RDBStorage, for one transaction per write
-from optuna.trial import TrialState, create_trial
+from optuna.distributions import FloatDistribution, distribution_to_json
+from optuna.storages._rdb import models  # the tables behind RDBStorage, written a table at a time
+from optuna.trial import TrialState
 
 from mss import volume_keys
 
@@ -28,6 +34,7 @@ from .errors import RunDirError
 STUDY_NAME = "mss-layout"
 OPEN_ATTEMPTS = 5
 FINISHED = (TrialState.COMPLETE, TrialState.FAIL)
+TRIALS, PARAMS, USER_ATTRS, VALUES = (m.__table__ for m in (models.TrialModel, models.TrialParamModel, models.TrialUserAttributeModel, models.TrialValueModel))
 VOLUME_KEYS = volume_keys()  # feasible_m3, then each condition's infeasible set
 OBJECTIVE_NAME = VOLUME_KEYS[0]  # the trials' value, named so in optuna-dashboard
 
@@ -145,10 +152,17 @@ def stored_meta(storage_url: str, where: str) -> dict:
 
 
 class Journal:
-    """Reads and appends candidates of one run; `meta` identifies the run's experiment."""
+    """Reads and appends candidates of one run; `meta` identifies the run's experiment.
 
-    def __init__(self, storage_url: str, meta: dict, read_only: bool = False):
+    `sole_writer`: no other process writes this database while it is open (RUN_DIR/study.db under
+    RUN_DIR's lock), so SQLite may keep it in write-ahead log mode until `close`."""
+
+    def __init__(self, storage_url: str, meta: dict, read_only: bool = False, sole_writer: bool = False):
         optuna.logging.set_verbosity(optuna.logging.WARNING)
+        self.storage_url = storage_url
+        self._write_ahead = sole_writer and not read_only and storage_url.startswith("sqlite")
+        self._in_write_ahead_log = False  # an existing database switches at its first write (a refused resume leaves it as it was)
+        self._finished: dict[int, Candidate] = {}  # trial id -> a finished candidate (never changes again)
         for attempt in range(OPEN_ATTEMPTS):
             try:
                 stored = self._open(storage_url, read_only)
@@ -169,7 +183,7 @@ class Journal:
         elif stored != meta:
             raise RunDirError(f"{storage_url}: the journal belongs to another run (changed: {describe_difference(stored, meta)}); use a new RUN_DIR")
         self.axis_names = meta["axes"]
-        self.storage_url = storage_url
+        self.study_id = self.study._study_id
 
     def _open(self, storage_url: str, read_only: bool = False):
         """Open (or create, unless `read_only`) the study; return the meta it holds (None if new)."""
@@ -179,6 +193,9 @@ class Journal:
         try:
             _refuse_foreign_database(probe, storage_url)
             _refuse_damaged_database(probe, storage_url)
+            if self._write_ahead and not sqlalchemy.inspect(probe).get_table_names():  # new: before Optuna's CREATEs, each a commit
+                _set_journal_mode(probe, "WAL")
+                self._in_write_ahead_log = True
         finally:
             probe.dispose()
         self.storage = optuna.storages.RDBStorage(storage_url, engine_kwargs=engine)
@@ -195,18 +212,62 @@ class Journal:
                     self.study.set_metric_names([OBJECTIVE_NAME])
         return self.study.user_attrs.get("meta")
 
-    def candidates(self) -> list[Candidate]:
-        """Every journaled candidate in id order."""
-        trials = self.study.get_trials(deepcopy=False)
-        return [self._candidate(t) for t in sorted(trials, key=lambda t: t.number)]
+    def _writing(self) -> None:
+        """Before a write: a sole writer's SQLite journal goes into write-ahead log mode."""
+        if self._write_ahead and not self._in_write_ahead_log:
+            _set_journal_mode(self.storage.engine, "WAL")
+            self._in_write_ahead_log = True
 
-    def _candidate(self, trial) -> Candidate:
-        attrs = trial.user_attrs
-        finished = trial.state in FINISHED and "status" in attrs
+    def close(self) -> None:
+        """Leave the database a single file again (SQLite: from the write-ahead log back to a
+        rollback journal, unless a reader holds it). The journal can still be used after."""
+        if not self._in_write_ahead_log:
+            return
+        self.storage.engine.dispose()  # its pooled connections would keep the log open
+        probe = sqlalchemy.create_engine(self.storage_url, connect_args={"timeout": 0})
+        try:
+            _set_journal_mode(probe, "DELETE")
+            self._in_write_ahead_log = False
+        except sqlalchemy.exc.OperationalError:
+            pass  # a reader (export, optuna-dashboard) has it open: it stays in WAL mode, whole, until the next close
+        finally:
+            probe.dispose()
+
+    def candidates(self) -> list[Candidate]:
+        """Every journaled candidate in id order (copies: changing one changes nothing here).
+
+        One read transaction; the rows of candidates already known to be finished are not read again."""
+        with self.storage.engine.connect() as db:
+            trials = db.execute(sqlalchemy.select(TRIALS.c.trial_id, TRIALS.c.number, TRIALS.c.state)
+                                .where(TRIALS.c.study_id == self.study_id).order_by(TRIALS.c.number)).all()
+            unknown = [t.trial_id for t in trials if t.trial_id not in self._finished]
+            params, attrs = {i: {} for i in unknown}, {i: {} for i in unknown}
+            if unknown:
+                first = min(unknown)  # the unknown ones are the newest: read from the first of them on
+                for table, name, value, into, decode in ((PARAMS, "param_name", "param_value", params, float),
+                                                         (USER_ATTRS, "key", "value_json", attrs, json.loads)):
+                    rows = db.execute(sqlalchemy.select(table.c.trial_id, table.c[name], table.c[value]).join(TRIALS)
+                                      .where(TRIALS.c.study_id == self.study_id, table.c.trial_id >= first))
+                    for trial_id, key, stored in rows:
+                        if trial_id in into:
+                            into[trial_id][key] = decode(stored)
+        candidates = []
+        for trial in trials:
+            candidate = self._finished.get(trial.trial_id)
+            if candidate is None:
+                candidate = self._candidate(trial.number, trial.state, params[trial.trial_id], attrs[trial.trial_id])
+                if candidate.finished:
+                    self._finished[trial.trial_id] = candidate
+            candidates.append(dataclasses.replace(candidate))
+        return candidates
+
+    def _candidate(self, number: int, state: TrialState, params: dict, attrs: dict) -> Candidate:
+        """The candidate of one trial (its params are floats: every distribution is a FloatDistribution)."""
+        finished = state in FINISHED and "status" in attrs
         return Candidate(
-            id=trial.number,
+            id=number,
             generation=attrs["generation"],
-            values=[trial.params[name] for name in self.axis_names],
+            values=[params[name] for name in self.axis_names],
             status=attrs["status"] if finished else "pending",
             violation=attrs.get("violation", 0.0) if finished else 0.0,
             volumes={k: attrs[k] for k in VOLUME_KEYS if k in attrs} if finished else {},
@@ -220,73 +281,54 @@ class Journal:
         refused unless the first id is the journal's next trial number."""
         if not candidates:
             return
-        storage, study_id = self.storage, self.study._study_id
-        with self._transaction() as session:
-            models.StudyModel.find_or_raise_by_id(study_id, session, for_update=True)  # trial numbers are counted under this lock
-            expected = session.query(sqlalchemy.func.count(models.TrialModel.trial_id)).filter(models.TrialModel.study_id == study_id).scalar()
+        now = _utc_now()
+        self._writing()
+        with self.storage.engine.begin() as db:
+            db.execute(sqlalchemy.select(models.StudyModel.__table__.c.study_id)
+                       .where(models.StudyModel.__table__.c.study_id == self.study_id).with_for_update())  # trial numbers are counted under this lock
+            expected = db.execute(sqlalchemy.select(sqlalchemy.func.count()).select_from(TRIALS).where(TRIALS.c.study_id == self.study_id)).scalar()
             if candidates[0].id != expected:
                 raise RunDirError(f"journal out of step: proposing candidate {candidates[0].id} but the journal has {expected}")
-            for candidate in candidates:
-                storage._get_prepared_new_trial(study_id, self._proposal_trial(candidate), session)
+            db.execute(TRIALS.insert(), [
+                {"number": c.id, "study_id": self.study_id, "state": TrialState.FAIL if c.finished else TrialState.WAITING,
+                 "datetime_start": now, "datetime_complete": now if c.finished else None}
+                for c in candidates
+            ])
+            ids = dict(db.execute(sqlalchemy.select(TRIALS.c.number, TRIALS.c.trial_id)
+                                  .where(TRIALS.c.study_id == self.study_id, TRIALS.c.number >= expected)).all())
+            rows = [(ids[c.id], c) for c in candidates]
+            db.execute(PARAMS.insert(), [
+                {"trial_id": trial_id, "param_name": name, "param_value": float(v), "distribution_json": distribution_to_json(FloatDistribution(v - 1.0, v + 1.0))}
+                for trial_id, c in rows for name, v in zip(self.axis_names, map(float, c.values))
+            ])
+            db.execute(USER_ATTRS.insert(), [
+                {"trial_id": trial_id, "key": key, "value_json": json.dumps(value)} for trial_id, c in rows for key, value in self._proposal_attrs(c).items()
+            ])
 
-    def _proposal_trial(self, candidate: Candidate):
-        values = [float(v) for v in candidate.values]
-        params = dict(zip(self.axis_names, values))
-        distributions = {name: FloatDistribution(v - 1.0, v + 1.0) for name, v in params.items()}
+    def _proposal_attrs(self, candidate: Candidate) -> dict:
         attrs = {"generation": candidate.generation}
         if candidate.relocation_m is not None:
             attrs["relocation_m"] = float(candidate.relocation_m)
-        state = TrialState.WAITING
-        if candidate.finished:
-            attrs |= self._result_attrs(candidate)
-            state = TrialState.FAIL
-        return create_trial(state=state, params=params, distributions=distributions, user_attrs=attrs)
+        return attrs | (self._result_attrs(candidate) if candidate.finished else {})
 
     def finish(self, candidate: Candidate) -> bool:
-        """Record an evaluated candidate in one transaction: its attributes, value and state.
+        """Record an evaluated candidate in one transaction: its state, attributes and value.
 
         False (and nothing written) if another driver finished it first: each candidate is
-        journaled exactly once (the state changes only from WAITING, checked by the UPDATE).
+        journaled exactly once (the state changes only from WAITING, checked by the UPDATE, which
+        comes first so that a second driver waits on its row lock and then finds it finished).
         """
-        storage, study_id = self.storage, self.study._study_id
-        with self._transaction() as session:
-            trial = session.query(models.TrialModel).filter_by(study_id=study_id, number=candidate.id).one()
-            if trial.state.is_finished():
-                return False
-            try:
-                for key, value in self._result_attrs(candidate).items():
-                    storage._set_trial_attr_without_commit(session, models.TrialUserAttributeModel, trial.trial_id, key, value)
-                storage._set_trial_value_without_commit(session, trial, 0, candidate.volumes.get("feasible_m3", 0.0))
-            except UpdateFinishedTrialError:
-                session.rollback()
-                return False
-            session.flush()
-            table = models.TrialModel.__table__
-            done = session.execute(
-                table.update().where(table.c.trial_id == trial.trial_id, table.c.state == TrialState.WAITING)
-                .values(state=TrialState.COMPLETE, datetime_complete=datetime.now())
-            )
+        value, value_type = models.TrialValueModel.value_to_stored_repr(candidate.volumes.get("feasible_m3", 0.0))
+        self._writing()
+        with self.storage.engine.begin() as db:
+            trial_id = db.execute(sqlalchemy.select(TRIALS.c.trial_id).where(TRIALS.c.study_id == self.study_id, TRIALS.c.number == candidate.id)).scalar_one()
+            done = db.execute(TRIALS.update().where(TRIALS.c.trial_id == trial_id, TRIALS.c.state == TrialState.WAITING)
+                              .values(state=TrialState.COMPLETE, datetime_complete=_utc_now()))
             if done.rowcount != 1:
-                session.rollback()
-                return False
+                return False  # nothing written
+            db.execute(USER_ATTRS.insert(), [{"trial_id": trial_id, "key": k, "value_json": json.dumps(v)} for k, v in self._result_attrs(candidate).items()])
+            db.execute(VALUES.insert().values(trial_id=trial_id, objective=0, value=value, value_type=value_type))
         return True
-
-    @contextmanager
-    def _transaction(self):
-        """One session of the study's storage, committed at the end (rolled back on an error).
-
-        Optuna's public calls commit once each (about 15 commits per candidate, a few ms each on
-        SQLite); its own session helpers do the same work inside one transaction here.
-        """
-        session = self.storage.scoped_session()
-        try:
-            yield session
-            session.commit()
-        except BaseException:
-            session.rollback()
-            raise
-        finally:
-            session.close()
 
     @staticmethod
     def _result_attrs(candidate: Candidate) -> dict:
@@ -297,6 +339,17 @@ class Journal:
         if candidate.detail:
             attrs["detail"] = candidate.detail
         return attrs
+
+
+def _utc_now() -> datetime:
+    """Now as RDBStorage stores times: naive UTC."""
+    return datetime.now(timezone.utc).replace(tzinfo=None)
+
+
+def _set_journal_mode(engine, mode: str) -> None:
+    """SQLite's journal mode of the database behind `engine` (kept in the file)."""
+    with engine.connect() as db:
+        db.exec_driver_sql(f"PRAGMA journal_mode={mode}")
 
 
 __all__ = ["Journal", "Candidate"]

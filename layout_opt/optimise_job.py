@@ -181,6 +181,8 @@ def _optimise(experiment_path, run_dir, overrides, resume, console, record, max_
                 recorder.close()
         return _finish(run, run_dir, candidates, console)
     finally:
+        if run.journal is not None:  # closed by the run too; here also after a refusal
+            run.journal.close()
         files.release(lock)
 
 

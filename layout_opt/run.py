@@ -81,7 +81,7 @@ class Run:
     def open_journal(self, storage_url: str) -> Journal:
         """Create or reopen the journal at the database URL (`layout_opt.run_dir.journal_url`)."""
         meta = run_meta(self.experiment, self.settings, self.space, self.optimiser)
-        self.journal = Journal(storage_url, meta)
+        self.journal = Journal(storage_url, meta, sole_writer=self.sole_driver)
         return self.journal
 
     def _proposals(self, generation: int, candidates: list[Candidate]) -> list[np.ndarray]:
@@ -154,10 +154,11 @@ class Run:
                             self.on_finish(candidate, best)
                         claims.release(f"candidate:{candidate_id}")
                 generation += 1
+            return self.journal.candidates()
         finally:
             executor.close()
             claims.close()
-        return self.journal.candidates()
+            self.journal.close()
 
     def _members(self, generation: int) -> list[Candidate]:
         return [c for c in self.journal.candidates() if c.generation == generation]
