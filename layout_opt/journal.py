@@ -101,12 +101,14 @@ def describe_difference(stored: dict, meta: dict) -> str:
     return ", ".join(words)
 
 
-def _refuse_foreign_database(engine, storage_url: str) -> None:
-    """A database that holds tables but no Optuna study is someone else's: never add ours to it."""
+def _refuse_foreign_database(engine, storage_url: str) -> list[str]:
+    """A database that holds tables but no Optuna study is someone else's: never add ours to it.
+    Returns its tables."""
     tables = sqlalchemy.inspect(engine).get_table_names()
     if tables and "studies" not in tables:
         shown = ", ".join(sorted(tables)[:5]) + (", ..." if len(tables) > 5 else "")
         raise RunDirError(f"{storage_url}: a database of another program (tables: {shown}), not an mss-layout journal; use a new RUN_DIR or --storage")
+    return tables
 
 
 def _refuse_damaged_database(engine, where: str) -> None:
@@ -191,14 +193,15 @@ class Journal:
         engine = {"connect_args": {"timeout": 60}} if sqlite else {}
         probe = sqlalchemy.create_engine(storage_url, **engine)
         try:
-            _refuse_foreign_database(probe, storage_url)
+            new = not _refuse_foreign_database(probe, storage_url)
             _refuse_damaged_database(probe, storage_url)
-            if self._write_ahead and not sqlalchemy.inspect(probe).get_table_names():  # new: before Optuna's CREATEs, each a commit
+            if self._write_ahead and new:  # before Optuna's CREATEs, each a commit
                 _set_journal_mode(probe, "WAL")
                 self._in_write_ahead_log = True
         finally:
             probe.dispose()
-        self.storage = optuna.storages.RDBStorage(storage_url, engine_kwargs=engine)
+        # Tables Optuna creates now are of its schema: checking their version would load its migrations again
+        self.storage = optuna.storages.RDBStorage(storage_url, engine_kwargs=engine, skip_compatibility_check=new)
         names = optuna.get_all_study_names(self.storage)
         if names and STUDY_NAME not in names:
             raise RunDirError(f"{storage_url}: holds other Optuna studies ({', '.join(names)}), not an mss-layout run; use a new RUN_DIR")

@@ -86,8 +86,8 @@ def cable_targets(maps: MapView) -> np.ndarray:
         return np.zeros((0, 3))
     low, high = maps.grid.box_min, maps.grid.box_max
     spots = np.array([[fx, fy, CABLE_TARGET_HEIGHT] for fx, fy in CABLE_TARGETS]) * (high - low) + low
-    distances = np.linalg.norm(feasible[None, :, :] - spots[:, None, :], axis=2)
-    chosen = np.unique(distances.argmin(axis=1))
+    offsets = feasible[None, :, :] - spots[:, None, :]
+    chosen = np.unique(np.einsum("ijk,ijk->ij", offsets, offsets).argmin(axis=1))  # squared distances: the same nearest, 4x faster
     return feasible[chosen]
 
 
