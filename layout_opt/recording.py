@@ -74,7 +74,7 @@ from .review_maps import FEASIBLE_POINT_STRIDE, display_map, feasible_display_po
 
 APPLICATION_ID = "mss-layout"
 
-CANDIDATES_PER_CHUNK = 32  # rows are flushed into the file after every this many recorded candidates
+CANDIDATES_PER_CHUNK = 64  # rows are flushed into the file after every this many recorded candidates
 CABLE_TARGETS = ((0.5, 0.5), (0.25, 0.25), (0.75, 0.25), (0.75, 0.75), (0.25, 0.75))  # xy fractions of the box
 CABLE_TARGET_HEIGHT = 0.5  # fraction of the box height
 PULLEY_BOUND_THICKNESS = 0.05  # m: a pulley box along an axis that does not move
