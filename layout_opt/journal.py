@@ -239,7 +239,8 @@ class Journal:
     def candidates(self) -> list[Candidate]:
         """Every journaled candidate in id order (copies: changing one changes nothing here).
 
-        One read transaction; the rows of candidates already known to be finished are not read again."""
+        Trials first, then their params and attributes (committed with them): a candidate counts as
+        finished once its state says so, and its rows are not read again."""
         with self.storage.engine.connect() as db:
             trials = db.execute(sqlalchemy.select(TRIALS.c.trial_id, TRIALS.c.number, TRIALS.c.state)
                                 .where(TRIALS.c.study_id == self.study_id).order_by(TRIALS.c.number)).all()

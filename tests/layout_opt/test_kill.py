@@ -11,7 +11,7 @@ import time
 
 from tests.layout_opt.conftest import AUTO_EXPERIMENT, write_experiment
 
-BUDGET = "14"
+BUDGET = "20"  # room for two kills or more before the run ends (a lean loop gets far between two looks)
 
 
 def _optimise(experiment, run_dir, *extra):
