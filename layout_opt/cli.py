@@ -59,8 +59,8 @@ class _Interrupts:
     resume) and is also noted: some libraries (trimesh) catch BaseException around their optional
     imports and would swallow one that lands there; one raised in a callback is not printed."""
 
-    def __init__(self, argv):
-        self.noticed, self.running = [], False
+    def __init__(self, argv, program: bool):
+        self.noticed, self.running, self.program = [], False, program
         words = [word for word in argv if not word.startswith("-")]
         self.command = words[0] if words else None
         self.as_json = "--json" in argv and self.command != "bench"  # bench's --json names a file
@@ -92,13 +92,14 @@ class _Interrupts:
         hook, sys.unraisablehook = sys.unraisablehook, self.unraisable
         try:
             yield self
-        finally:
-            signal.signal(signal.SIGINT, signal.default_int_handler)
+        finally:  # the program's own work is over: a Ctrl-C in Python's shutdown (pools joined) would kill it by signal 2
+            signal.signal(signal.SIGINT, signal.SIG_IGN if self.program else signal.default_int_handler)
             sys.unraisablehook = hook
 
 
 def main(argv=None) -> int:
-    with _Interrupts(sys.argv[1:] if argv is None else [str(a) for a in argv]).installed() as interrupts:
+    program = argv is None  # the command line itself, not a caller in Python (a test)
+    with _Interrupts(sys.argv[1:] if program else [str(a) for a in argv], program).installed() as interrupts:
         status, command, as_json, result, handles_ctrl_c = _main(argv, interrupts)
     if interrupts.noticed and status != EXIT_INTERRUPTED and not handles_ctrl_c:  # a library swallowed it
         status, result = _interrupted(command)

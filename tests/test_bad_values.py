@@ -269,3 +269,22 @@ def test_an_rrd_under_a_file_is_refused_before_the_outputs_are_written(tmp_path,
     scene = write_scene(tmp_path)
     _refused(["evaluate", scene, "--out", tmp_path / "out", "--maps", "grid", "--rrd", scene / "x.rrd"], capsys,
              (f"{scene}: a file, so", "x.rrd"), tmp_path, out=tmp_path / "out")
+
+
+CTRL_C_IN_THE_SHUTDOWN = """
+import atexit, os, signal, sys, time
+from layout_opt import cli
+atexit.register(lambda: (os.kill(os.getpid(), signal.SIGINT), time.sleep(0.2)))  # as a pool is joined at exit
+sys.argv = ["mss-layout", "urdf", "scene.yaml", "-o", "mss.urdf"]
+sys.exit(cli.main())
+"""
+
+
+def test_ctrl_c_after_the_command_finished_keeps_its_exit_status(tmp_path):
+    """A finished optimise hit by Ctrl-C while Python shut down (its pool joined) died by signal 2
+    with no word, its work complete."""
+    write_scene(tmp_path)
+    process = subprocess.run([sys.executable, "-c", CTRL_C_IN_THE_SHUTDOWN], cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=120,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    assert process.returncode == 0 and "Traceback" not in process.stderr, process.stderr
+    assert (tmp_path / "mss.urdf").is_file()
