@@ -2,7 +2,9 @@
 
 A folder (or recording) is built beside its target as `.NAME.partial-PID`; a process killed with
 SIGKILL cannot remove its own, so the next writer to that target removes those whose process is
-gone (`remove_dead_partials`).
+gone (`remove_dead_partials`). A folder that replaces an existing one moves that one aside as
+`.NAME.retired-PID` for the instant between two renames; a writer killed in that instant leaves
+it there, and the next writer puts it back if nothing took its place.
 """
 
 import errno
@@ -34,18 +36,35 @@ def partial_path(target) -> Path:
     return target.with_name(f"{_partial_prefix(target)}{os.getpid()}")
 
 
+def _retired_prefix(target: Path) -> str:
+    """The name of `target`'s previous folder while a new one is swapped in, without the PID."""
+    return f".{target.name}.retired-"
+
+
+def _dead_writers(target: Path, prefix: str) -> list[Path]:
+    """The siblings of `target` named `prefix`PID whose process is gone."""
+    found = []
+    for sibling in target.parent.iterdir():
+        pid = sibling.name[len(prefix):]
+        if sibling.name.startswith(prefix) and pid.isdigit() and not process_alive(int(pid)):
+            found.append(sibling)
+    return found
+
+
 def remove_dead_partials(target) -> None:
-    """Remove the partial files and folders of `target` left by writers that were killed."""
+    """Remove the partial files and folders of `target` left by writers that were killed, and put
+    back a previous folder that a killed writer had moved aside, if nothing took its place."""
     target = Path(target)
-    prefix = _partial_prefix(target)
-    for partial in target.parent.iterdir():
-        pid = partial.name[len(prefix):]
-        if not partial.name.startswith(prefix) or not pid.isdigit() or process_alive(int(pid)):
-            continue  # not one of ours, or its writer is still at work
+    for partial in _dead_writers(target, _partial_prefix(target)):
         if partial.is_dir() and not partial.is_symlink():
             shutil.rmtree(partial, ignore_errors=True)
         else:
             partial.unlink(missing_ok=True)
+    for retired in _dead_writers(target, _retired_prefix(target)):
+        if not target.exists() and not target.is_symlink():
+            os.replace(retired, target)
+        else:
+            shutil.rmtree(retired, ignore_errors=True)
 
 
 def write_atomic(path, content: bytes) -> None:
@@ -84,9 +103,11 @@ def check_creatable(path) -> None:
 def staged_folder(target, last: tuple[str, ...] = ()):
     """Build a folder's files in a temporary sibling, then swap them into `target`.
 
-    Yields the temporary folder. On success a new `target` is the renamed folder (one atomic
-    step); into an existing one each file is renamed over its namesake (files of `last` after
-    the others), and files already there that the build did not make are left alone. On any
+    Yields the temporary folder. On success it becomes `target`: a new one in one rename; an
+    existing one in two (`_swap_in`), keeping the files already there that the build did not
+    make, so a reader or a kill sees the old folder or the new one, never a mix. Where the
+    existing folder cannot be renamed (a mount point), each file is renamed over its namesake
+    instead (files of `last` after the others). On any
     failure (a full disk, Ctrl-C) the temporary folder is removed, and `target` and its missing
     parents are as they were; the temporary folders of killed writers to `target` are removed.
     """
@@ -105,6 +126,8 @@ def staged_folder(target, last: tuple[str, ...] = ()):
         if not target.exists():
             os.replace(staging, target)
             return
+        if _swap_in(staging, target):
+            return
         files = sorted(p.relative_to(staging) for p in staging.rglob("*") if not p.is_dir())
         for relative in sorted(files, key=lambda r: str(r) in last):
             (target / relative).parent.mkdir(parents=True, exist_ok=True)
@@ -117,3 +140,40 @@ def staged_folder(target, last: tuple[str, ...] = ()):
         raise
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+
+
+def _swap_in(staging: Path, target: Path) -> bool:
+    """Make `staging` the folder `target`, carrying over (hard links) the files of `target` it
+    lacks; False, with `target` untouched, where `target` cannot be renamed (a mount point) or
+    is a symbolic link (its folder is written into)."""
+    if target.is_symlink():
+        return False
+    for root, folders, files in os.walk(target):
+        relative = Path(root).relative_to(target)
+        if (staging / relative).exists() and not (staging / relative).is_dir():
+            folders.clear()
+            continue  # the build made a file where the old folder had a folder: the build wins
+        (staging / relative).mkdir(exist_ok=True)
+        for name in files + [f for f in folders if (Path(root) / f).is_symlink()]:
+            source, copy = Path(root) / name, staging / relative / name
+            if copy.exists() or copy.is_symlink():
+                continue  # made by the build
+            if source.is_symlink():
+                os.symlink(os.readlink(source), copy)
+            else:
+                try:
+                    os.link(source, copy)
+                except OSError:  # a file system without hard links
+                    shutil.copy2(source, copy)
+    retired = target.with_name(f"{_retired_prefix(target)}{os.getpid()}")
+    try:
+        os.replace(target, retired)
+    except OSError:
+        return False
+    try:
+        os.replace(staging, target)
+    except BaseException:
+        os.replace(retired, target)
+        raise
+    shutil.rmtree(retired, ignore_errors=True)
+    return True
