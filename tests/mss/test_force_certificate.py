@@ -33,6 +33,14 @@ def margins(mss, points):
     return tension_margin(u, mss.tension_limits, mss.suspension_force_range).margin
 
 
+def certified_positions(seed: int, count: int, force_range: bool, stream: int, size: int):
+    """A random MSS, a generator of stream `stream`, `size` random D positions and their radii."""
+    mss = random_mss(seed, count, force_range)
+    rng = np.random.default_rng(seed + stream)
+    points = rng.uniform((-2.5, -2.5, 0.2), (2.5, 2.5, 2.6), size=(size, 3))
+    return mss, rng, points, force_radii(mss, points)
+
+
 def ball_samples(rng, centres, radii, count):
     """`count` points in each closed ball (on its sphere and inside), (N * count, 3)."""
     directions = rng.normal(size=(len(centres), count, 3))
@@ -44,10 +52,7 @@ def ball_samples(rng, centres, radii, count):
 @settings(max_examples=12, deadline=None)
 @given(seed=st.integers(0, 10_000), count=st.integers(3, 6), force_range=st.booleans())
 def test_every_position_in_a_certified_ball_keeps_its_verdict(seed, count, force_range):
-    mss = random_mss(seed, count, force_range)
-    rng = np.random.default_rng(seed + 1)
-    points = rng.uniform((-2.5, -2.5, 0.2), (2.5, 2.5, 2.6), size=(3000, 3))
-    radii = force_radii(mss, points)
+    mss, rng, points, radii = certified_positions(seed, count, force_range, 1, 3000)
     np.testing.assert_allclose(radii.margin, margins(mss, points), rtol=0, atol=1e-9)
     feasible = radii.margin >= 0
     assert ((radii.feasible_radius > 0) <= feasible).all() and ((radii.infeasible_radius > 0) <= (radii.margin < -MARGIN_TOLERANCE)).all()
@@ -68,10 +73,7 @@ def test_every_position_in_a_certified_ball_keeps_its_verdict(seed, count, force
 @settings(max_examples=8, deadline=None)
 @given(seed=st.integers(0, 10_000), count=st.integers(3, 6), force_range=st.booleans())
 def test_radii_near_the_boundary_are_within_a_small_factor_of_the_distance(seed, count, force_range):
-    mss = random_mss(seed, count, force_range)
-    rng = np.random.default_rng(seed + 2)
-    points = rng.uniform((-2.5, -2.5, 0.2), (2.5, 2.5, 2.6), size=(20000, 3))
-    radii = force_radii(mss, points)
+    mss, rng, points, radii = certified_positions(seed, count, force_range, 2, 20000)
     near = np.flatnonzero((radii.feasible_radius > 0.002) & (radii.feasible_radius < 0.02))[:200]
     if len(near) < 20:
         return
